@@ -122,7 +122,8 @@ if(NOT SKBUILD)
     endif()
     add_executable(fuzz_safetensors ${PROJECT_SOURCE_DIR}/tests/fuzz/fuzz_safetensors.cpp
                                     ${PROJECT_SOURCE_DIR}/cpp/src/safetensors.cpp ${PROJECT_SOURCE_DIR}/cpp/src/vector_field.cpp
-                                    ${PROJECT_SOURCE_DIR}/cpp/src/mlp_kernels.cpp)
+                                    ${PROJECT_SOURCE_DIR}/cpp/src/mlp_kernels.cpp
+                                    ${PROJECT_SOURCE_DIR}/cpp/src/spline_flow.cpp)
     target_include_directories(fuzz_safetensors PRIVATE ${PROJECT_SOURCE_DIR}/cpp/include)
     target_link_libraries(fuzz_safetensors PRIVATE Eigen3::Eigen nlohmann_json::nlohmann_json Threads::Threads)
     target_compile_options(fuzz_safetensors PRIVATE -g -fno-omit-frame-pointer

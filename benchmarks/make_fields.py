@@ -27,12 +27,13 @@ def _library_defaults() -> dict:
     import inspect
 
     sig = inspect.signature(StableVectorField.__init__).parameters
-    return {k: sig[k].default for k in ("hidden", "layers", "steps")}
+    return {k: sig[k].default for k in ("hidden", "layers", "steps", "flow")}
 
 
-DEFAULT = _library_defaults()  # hidden=32, layers=2, steps=10 at the time of writing
-W0 = DEFAULT["hidden"]  # the depth and steps sweeps are at the default width
-PAPER = dict(hidden=512, layers=2, steps=5)
+DEFAULT = _library_defaults()  # flow="spline", hidden=32, layers=2 at the time of writing
+W0 = DEFAULT["hidden"]  # the Euler width, depth and steps sweeps are at the default width
+EULER = dict(DEFAULT, flow="euler")  # the earlier default: hidden=32, layers=2, 10 Euler steps
+PAPER = dict(hidden=512, layers=2, steps=5, flow="euler")
 WIDTHS = [16, 32, 64, 128, 256, 512]
 DEPTHS = [1, 2, 3, 4]
 STEPS = [1, 2, 5, 10, 20, 40]
@@ -42,6 +43,7 @@ BOUNDS = 1.0  # metres: the workspace box half-width (poses are drawn well insid
 def field_specs() -> dict:
     specs = {
         "se3_default": ("SE3", DEFAULT),
+        "se3_euler": ("SE3", EULER),
         "se3_paper": ("SE3", PAPER),
         "so2_default": ("SO2", DEFAULT),
         "so3_default": ("SO3", DEFAULT),
@@ -49,11 +51,11 @@ def field_specs() -> dict:
         "s2_default": ("S2", DEFAULT),
     }
     for w in WIDTHS:
-        specs[f"se3_w{w}_l2_k10"] = ("SE3", dict(hidden=w, layers=2, steps=10))
+        specs[f"se3_w{w}_l2_k10"] = ("SE3", dict(hidden=w, layers=2, steps=10, flow="euler"))
     for l in DEPTHS:
-        specs[f"se3_w{W0}_l{l}_k10"] = ("SE3", dict(hidden=W0, layers=l, steps=10))
+        specs[f"se3_w{W0}_l{l}_k10"] = ("SE3", dict(hidden=W0, layers=l, steps=10, flow="euler"))
     for k in STEPS:
-        specs[f"se3_w{W0}_l2_k{k}"] = ("SE3", dict(hidden=W0, layers=2, steps=k))
+        specs[f"se3_w{W0}_l2_k{k}"] = ("SE3", dict(hidden=W0, layers=2, steps=k, flow="euler"))
     return specs
 
 
@@ -62,8 +64,9 @@ def make(group: str, cfg: dict, seed: int) -> StableVectorField:
     bounds = BOUNDS if group in ("SE2", "SE3") else None
     model = StableVectorField(group, bounds=bounds, **cfg).double()
     with torch.no_grad():
-        for layer in model.psi:
-            layer.bias.normal_(0.0, 0.1)
+        layers = model.psi if model.flow_type == "euler" else [l for c in model.spline.conditioners for l in c]
+        for layer in layers:
+            (layer.bias if hasattr(layer, "bias") else layer).normal_(0.0, 0.1)
     return model.eval()
 
 

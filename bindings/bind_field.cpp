@@ -244,7 +244,8 @@ dimensions; velocities follow docs/conventions.md (SE3: [p_dot; omega_world], S2
                                copy_out(f.latent(ws, p, T), o);
                              });
           },
-          py::arg("x"), py::arg("target") = py::none(), "y = D F(D^-1 chart(x)) [..., d].")
+          py::arg("x"), py::arg("target") = py::none(),
+          "y - y* = D (F(D^-1 chart(x)) - F(0)) [..., d] (y* = 0 for the Euler flow).")
       .def(
           "potential",
           [](const VectorField& f, const py::object& x, const py::object& target) -> py::object {
@@ -255,7 +256,7 @@ dimensions; velocities follow docs/conventions.md (SE3: [p_dot; omega_world], S2
             return std::move(r);
           },
           py::arg("x"), py::arg("target") = py::none(),
-          "1/2 |y|^2 (a float for one pose, [...] for a batch): d/dt potential <= -2 sigma kappa potential.")
+          "1/2 |y - y*|^2 (a float for one pose, [...] for a batch): d/dt potential <= -2 sigma kappa potential.")
       .def(
           "flow_jacobian",
           [](const VectorField& f, const py::object& x, const py::object& target) {
@@ -282,14 +283,15 @@ dimensions; velocities follow docs/conventions.md (SE3: [p_dot; omega_world], S2
             return to_numpy(f.inverse_flow(ws, tangent(f, v, "f"), tol, max_iter), true);
           },
           py::arg("f"), py::arg("tol") = 1e-15, py::arg("max_iter") = 10000,
-          "F^-1 (d,) in normalised coordinates (fixed-point iteration per Euler step).")
+          "F^-1 (d,) in normalised coordinates (fixed-point iteration per Euler step; exact for the spline flow, "
+          "which ignores tol and max_iter).")
       .def(
           "chart_velocity",
           [](const VectorField& f, const py::object& z) {
             VectorField::Workspace ws(f);
             return to_numpy(f.chart_velocity(ws, tangent(f, z, "z")), true);
           },
-          py::arg("z"), "z_dot = -D J_F^-1 sigma K F(D^-1 z) (d,).")
+          py::arg("z"), "z_dot = -D J_F^-1 sigma K (F(D^-1 z) - F(0)) (d,).")
       .def("task_field", &liesvf::make_task_field,
            "This SE(3) or SE(2) field as a TaskSpaceField for VelocityController (ModelError for other groups).")
       .def_property_readonly("group", [](const VectorField& f) { return std::string(liesvf::group_name(f.group())); })
@@ -304,17 +306,43 @@ dimensions; velocities follow docs/conventions.md (SE3: [p_dot; omega_world], S2
         for (std::size_t i = 0; i < pose_shape(f).size(); ++i) t[i] = pose_shape(f)[i];
         return t;
       })
-      .def_property_readonly("steps", &VectorField::steps)
-      .def_property_readonly("dt", &VectorField::dt)
-      .def_property_readonly("hidden", &VectorField::hidden)
+      .def_property_readonly(
+          "flow_type",
+          [](const VectorField& f) {
+            return std::string(f.flow_type() == liesvf::FlowType::Spline ? "spline" : "euler");
+          },
+          "'euler' (K Euler steps) or 'spline' (spline coupling layers)")
+      .def_property_readonly("flow_layers", &VectorField::flow_layers,
+                             "the spline coupling layers (spline), the Euler steps (euler)")
+      .def_property_readonly("spline_bins", &VectorField::spline_bins, "bins of every spline (0 for the Euler flow)")
+      .def_property_readonly(
+          "conditioning",
+          [](const VectorField& f) {
+            const liesvf::ConditioningBounds& c = f.conditioning();
+            py::dict d;
+            d["slope_min"] = c.slope_min;
+            d["slope_max"] = c.slope_max;
+            d["det_min"] = c.det_min;
+            d["det_max"] = c.det_max;
+            d["sigma_min"] = c.sigma_min;
+            d["sigma_max"] = c.sigma_max;
+            return d;
+          },
+          "certified bounds on J_F over the domain: {slope,det,sigma}_{min,max} (sigma: singular values, det: "
+          "|det J_F|, slope: per layer / Euler step)")
+      .def_property_readonly("steps", &VectorField::steps, "Euler steps (0 for the spline flow)")
+      .def_property_readonly("dt", &VectorField::dt, "1 / steps (0 for the spline flow)")
+      .def_property_readonly("hidden", &VectorField::hidden,
+                             "hidden widths of psi (euler) or of every conditioner (spline)")
       .def_property_readonly("kappa", &VectorField::kappa, "the slowest latent rate min_i K_i")
       .def_property_readonly(
           "latent_rates", [](const VectorField& f) { return to_numpy(Eigen::VectorXd(f.latent_rates()), true); },
           "K (d,): y_dot = -sigma(y) K y")
       .def_property_readonly("latent_speed", &VectorField::latent_speed,
                              "v of sigma(y) = (1 + |K y|^2 / v^2)^-1/2; inf when the field has no speed limit")
-      .def_property_readonly("psi_scale", &VectorField::psi_scale)
-      .def_property_readonly("gamma", &VectorField::gamma, "dt psi_scale L_alpha: the certified bound on dt Lip(h)")
+      .def_property_readonly("psi_scale", &VectorField::psi_scale, "s (0 for the spline flow)")
+      .def_property_readonly("gamma", &VectorField::gamma,
+                             "dt psi_scale L_alpha: the certified bound on dt Lip(h) (0 for the spline flow)")
       .def_property_readonly("lipschitz_alpha", &VectorField::lipschitz_alpha)
       .def_property_readonly("chart_scale",
                              [](const VectorField& f) { return to_numpy(Eigen::VectorXd(f.chart_scale()), true); })
@@ -322,8 +350,12 @@ dimensions; velocities follow docs/conventions.md (SE3: [p_dot; omega_world], S2
       .def("__repr__", [](const VectorField& f) {
         std::string h;
         for (std::size_t i = 0; i < f.hidden().size(); ++i) h += (i ? "," : "") + std::to_string(f.hidden()[i]);
-        return "<liesvf.VectorField " + std::string(liesvf::group_name(f.group())) + " hidden=[" + h +
-               "] steps=" + std::to_string(f.steps()) + ">";
+        const std::string flow = f.flow_type() == liesvf::FlowType::Spline
+                                     ? "spline layers=" + std::to_string(f.flow_layers()) +
+                                           " bins=" + std::to_string(f.spline_bins())
+                                     : "steps=" + std::to_string(f.steps());
+        return "<liesvf.VectorField " + std::string(liesvf::group_name(f.group())) + " hidden=[" + h + "] " + flow +
+               ">";
       });
 
   py::class_<liesvf::SE3FieldAdapter, liesvf::TaskSpaceField, std::shared_ptr<liesvf::SE3FieldAdapter>>(

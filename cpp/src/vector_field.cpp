@@ -16,6 +16,7 @@
 #include "liesvf/lie/lie.hpp"
 #include "liesvf/safetensors.hpp"
 #include "mlp_kernels.hpp"
+#include "spline_flow.hpp"
 
 namespace liesvf {
 
@@ -28,7 +29,13 @@ namespace {
 constexpr double kPi = 3.14159265358979323846;
 constexpr double kSpectralTol = 1e-9;     // sigma_max(W) <= 1 + this (the exporter divides by the exact SVD norm)
 constexpr double kCertificateTol = 1e-12; // dt s L_alpha <= gamma_max + this
+constexpr double kBoundTol = 1e-9;        // a spline file's bound_* entries against the recomputed certificate
 constexpr int kMaxSteps = 100000;         // sanity bound: far above any useful K, keeps evaluation bounded
+// Spline files (sanity bounds of the same kind; docs/conventions.md "Weight files").
+constexpr int kMaxFlowLayers = 10000;
+constexpr int kMaxSplineBins = 4096;
+constexpr double kMaxLogSlope = 20.0;
+constexpr double kMaxConditionerLipschitz = 1e6;
 
 // The goal, pre-digested for the chart: rotation block and translation (SO2/SE2 use the top-left 2x2 / first
 // two entries); for S2, R = R_b (s2::base_rotation) and p = b.
@@ -61,17 +68,23 @@ struct FieldModel {
   int d, m, np, rows, cols;
   Eigen::MatrixXd target;
   Frame frame;
+  FlowType flow = FlowType::Euler;
+  std::vector<int> hidden;  // psi's hidden widths (Euler), every conditioner's (spline)
+  Vector D;   // chart_scale
+  Vector f0;  // F(0): the latent equilibrium y* = D F(0) in normalised units (exactly 0 for the Euler flow)
+  Vector kappa;        // latent rates K (d): y_dot = -sigma(y) K (y - y*)
+  double kappa_min;    // min_i K_i: the slowest rate
+  double latent_speed; // v of sigma(y) = (1 + |K (y - y*)|^2 / v^2)^-1/2; +inf: sigma = 1 (y_dot = -kappa y)
+  ConditioningBounds conditioning{};
+  // Euler flow (zero / empty for spline files)
   std::vector<Eigen::MatrixXd> W;  // psi.i.weight [out x in]
   std::vector<std::vector<double>> Wp;  // W packed for the SIMD GEMM (detail::pack_weights), empty without one
   std::vector<Eigen::VectorXd> b;  // psi.i.bias [out]
-  std::vector<int> hidden;
-  Vector D;   // chart_scale
   Vector n0;  // N(0), subtracted so that psi(0) = 0 exactly
-  Vector kappa;        // latent rates K (d): y_dot = -sigma(y) K y
-  double kappa_min;    // min_i K_i: the slowest rate
-  double latent_speed; // v of sigma(y) = (1 + |K y|^2 / v^2)^-1/2; +inf: sigma = 1 (the paper's y_dot = -kappa y)
-  double s, dt, gamma, lipschitz_alpha;
-  int steps;
+  double s = 0, dt = 0, gamma = 0, lipschitz_alpha = 0;
+  int steps = 0;
+  // spline flow (empty for Euler files)
+  SplineFlow spline;
   std::map<std::string, std::string> metadata;
 };
 }  // namespace detail
@@ -272,6 +285,16 @@ std::vector<std::string> split_commas(const std::string& s) {
 
 bool close_rel(double a, double b, double rel) { return std::abs(a - b) <= rel * std::max(std::abs(a), std::abs(b)); }
 
+// A certificate bound written in the file against the recomputed one: relative kBoundTol, but a product over many
+// layers can leave the normal range (s_max^L overflows, s_min^L underflows), where an infinite bound must be
+// exactly infinite and an underflowed one (0 or subnormal: few significant digits) must have underflowed in both.
+bool same_bound(double file, double want) {
+  if (std::isinf(file) || std::isinf(want)) return file == want;
+  if (close_rel(file, want, kBoundTol)) return true;
+  const double tiny = std::numeric_limits<double>::min();
+  return file >= 0 && file < tiny && want >= 0 && want < tiny;
+}
+
 const Tensor& tensor_with_shape(const SafeTensors& st, const std::string& name, const std::vector<std::int64_t>& shape) {
   const Tensor& t = st.at(name);
   if (t.shape != shape) {
@@ -290,6 +313,61 @@ const Tensor& tensor_with_shape(const SafeTensors& st, const std::string& name, 
   return t;
 }
 
+// The weight matrix `name` [out x in] (row-major in the file), checked against the Lipschitz certificate:
+// sigma_max <= 1 + kSpectralTol.
+Eigen::MatrixXd spectrally_normalised_weight(const SafeTensors& st, const std::string& name, int out, int in) {
+  const Tensor& w = tensor_with_shape(st, name, {out, in});
+  Eigen::MatrixXd W(out, in);
+  for (int r = 0; r < out; ++r)
+    for (int c = 0; c < in; ++c) W(r, c) = w.data[static_cast<std::size_t>(r) * in + c];
+  const double sigma = Eigen::BDCSVD<Eigen::MatrixXd>(W).singularValues()(0);  // JacobiSVD: 8 s at 512x512
+  if (!(sigma <= 1.0 + kSpectralTol)) {
+    std::ostringstream os;
+    os.precision(17);
+    os << "field: Lipschitz certificate fails: sigma_max(" << name << ") = " << sigma << " > 1";
+    throw ModelError(os.str());
+  }
+  return W;
+}
+
+Eigen::VectorXd vector_tensor(const SafeTensors& st, const std::string& name, int size) {
+  return Eigen::Map<const Eigen::VectorXd>(tensor_with_shape(st, name, {size}).data.data(), size);
+}
+
+// The file's tensors must be exactly `expected` (hint: what the metadata implies, for the message).
+void check_tensor_set(const SafeTensors& st, const std::set<std::string>& expected, const std::string& hint) {
+  for (const auto& kv : st.tensors())
+    if (!expected.count(kv.first)) throw ModelError("field: unexpected tensor '" + kv.first + "' (" + hint + ")");
+  for (const std::string& name : expected)
+    if (!st.contains(name)) throw ModelError("field: tensor '" + name + "' is missing (" + hint + ")");
+}
+
+long long meta_int_in(const std::map<std::string, std::string>& md, const std::string& key, long long lo,
+                      long long hi) {
+  const long long v = meta_int(md, key);
+  if (v < lo || v > hi)
+    throw ModelError("field: " + key + " = " + std::to_string(v) + " is outside [" + std::to_string(lo) + ", " +
+                     std::to_string(hi) + "]");
+  return v;
+}
+
+// A finite number in [lo, hi], or in (lo, hi] when lo_open.
+double meta_double_in(const std::map<std::string, std::string>& md, const std::string& key, double lo, double hi,
+                      bool lo_open) {
+  const double v = meta_double(md, key);
+  if (!(lo_open ? v > lo : v >= lo) || !(v <= hi)) {
+    std::ostringstream os;
+    os << "field: " << key << " = " << meta(md, key) << " is outside " << (lo_open ? "(" : "[") << lo << ", " << hi
+       << "]";
+    throw ModelError(os.str());
+  }
+  return v;
+}
+
+std::string spline_tensor(std::size_t layer, std::size_t k, const char* what) {
+  return "flow." + std::to_string(layer) + ".cond." + std::to_string(k) + "." + what;
+}
+
 }  // namespace
 
 // ---------------------------------------------------------------------------------------------------------------
@@ -300,13 +378,16 @@ struct detail::FieldKernels {
 
   // Workspace: jac_[k] is [H_k x (d+1)]: column 0 the activation of hidden layer k, columns 1..d its Jacobian
   // d act_k / d u (act_ is left empty). One matrix per layer so that one pass over W_k serves all d+1 columns.
+  // A spline file's workspace is SplineKernels' (spline_flow.hpp).
   static void size_workspace(const FieldModel& m, Workspace& ws) {
+    if (m.flow == FlowType::Spline) return SplineKernels::size_workspace(m.spline, ws);
     ws.act_.clear();
     ws.jac_.clear();
     for (int h : m.hidden) ws.jac_.emplace_back(Eigen::MatrixXd::Zero(h, m.d + 1));
   }
 
   static bool fits(const FieldModel& m, const Workspace& ws) noexcept {
+    if (m.flow == FlowType::Spline) return SplineKernels::fits(m.spline, ws);
     if (!ws.act_.empty() || ws.jac_.size() != m.hidden.size()) return false;
     for (std::size_t k = 0; k < m.hidden.size(); ++k)
       if (ws.jac_[k].rows() != m.hidden[k] || ws.jac_[k].cols() != m.d + 1) return false;
@@ -470,8 +551,9 @@ struct detail::FieldKernels {
     return true;
   }
 
-  // F(u) (K Euler steps) and J_F, propagated as J <- (I + dt grad h) J.
+  // F(u) and J_F: the spline flow's, or K Euler steps with J propagated as J <- (I + dt grad h) J.
   static void flow(const FieldModel& m, Workspace& ws, const Vector& u0, Vector& f, Matrix* J) noexcept {
+    if (m.flow == FlowType::Spline) return SplineKernels::forward(m.spline, ws, u0, f, J);
     Vector u = u0, hv;
     Matrix G, GJ;
     if (J) J->setIdentity(m.d, m.d);
@@ -487,8 +569,13 @@ struct detail::FieldKernels {
     f = u;
   }
 
+  // F^-1(f): exact for the spline flow; per Euler step a fixed-point iteration (false: not converged).
   static bool inverse_flow(const FieldModel& m, Workspace& ws, const Vector& f, double tol, int max_iter,
                            Vector& out) noexcept {
+    if (m.flow == FlowType::Spline) {
+      SplineKernels::inverse(m.spline, ws, f, out);
+      return true;
+    }
     Vector next = f, cur, hv, upd;
     bool converged = true;
     for (int k = 0; k < m.steps; ++k) {
@@ -511,19 +598,25 @@ struct detail::FieldKernels {
     return converged;
   }
 
-  // z_dot = -D J_F(u)^-1 sigma K F(u), u = D^-1 z (J_F is invertible: singular values >= (1 - gamma)^K).
+  // z_dot = -D J_F(u)^-1 sigma K (F(u) - F(0)), u = D^-1 z (J_F is invertible: its singular values are
+  // >= conditioning.sigma_min > 0).
   static void chart_velocity(const FieldModel& m, Workspace& ws, const Vector& z, Vector& zd) noexcept {
     const Vector u = z.cwiseQuotient(m.D);
     Vector f;
     Matrix J;
     flow(m, ws, u, f, &J);
-    const Eigen::PartialPivLU<Matrix> lu(J);
-    // y_dot = -sigma(y) K y in latent units is -sigma K F(u) in normalised ones (K and D are diagonal)
-    Vector kf = m.kappa.cwiseProduct(f);
+    // y_dot = -sigma(y) K (y - y*) in latent units is -sigma K (F(u) - F(0)) in normalised ones (K, D diagonal)
+    Vector kf = m.kappa.cwiseProduct(f - m.f0);
     if (std::isfinite(m.latent_speed)) {
       const double ky2 = kf.cwiseProduct(m.D).squaredNorm() / (m.latent_speed * m.latent_speed);
       kf *= 1.0 / std::sqrt(1.0 + ky2);
     }
+    // At the equilibrium the velocity is exactly 0 whatever J_F (a valid spline file's slopes may underflow it).
+    if ((kf.array() == 0.0).all()) {
+      zd.setZero(m.d);
+      return;
+    }
+    const Eigen::PartialPivLU<Matrix> lu(J);
     const Vector w = lu.solve(kf);
     zd = -m.D.cwiseProduct(w);
   }
@@ -539,10 +632,12 @@ struct detail::FieldKernels {
     Vector z, f;
     chart_impl(m, x, fr, z);
     flow(m, ws, z.cwiseQuotient(m.D), f, nullptr);
-    y = m.D.cwiseProduct(f);
+    y = m.D.cwiseProduct(f - m.f0);
   }
 
   // --- loading --------------------------------------------------------------------------------------------
+  using Metadata = std::map<std::string, std::string>;
+
   static std::shared_ptr<const FieldModel> build(const SafeTensors& st) {
     auto mp = std::make_shared<FieldModel>();
     FieldModel& m = *mp;
@@ -557,6 +652,7 @@ struct detail::FieldKernels {
                        " is newer than this liesvf reads (" + std::to_string(kFieldFormatVersion) +
                        "); upgrade liesvf");
     if (version < 1) throw ModelError("field: invalid format_version " + std::to_string(version));
+    m.flow = flow_type(md, version);
 
     m.group = group_from_name(meta(md, "group"));
     const GroupInfo gi = info(m.group);
@@ -565,15 +661,6 @@ struct detail::FieldKernels {
     m.np = gi.np;
     m.rows = gi.rows;
     m.cols = gi.cols;
-
-    const long long steps = meta_int(md, "steps");
-    if (steps < 1 || steps > kMaxSteps)
-      throw ModelError("field: steps = " + std::to_string(steps) + " is outside [1, " + std::to_string(kMaxSteps) + "]");
-    m.steps = static_cast<int>(steps);
-    m.dt = 1.0 / m.steps;
-    const double dt_meta = meta_double(md, "dt");
-    if (!close_rel(dt_meta, m.dt, 1e-12))
-      throw ModelError("field: dt = " + meta(md, "dt") + " is not 1/steps (steps = " + std::to_string(steps) + ")");
 
     const std::string& act = meta(md, "activation");
     if (act != "tanh") throw ModelError("field: activation '" + act + "' is not supported (tanh only)");
@@ -598,27 +685,24 @@ struct detail::FieldKernels {
       throw ModelError(std::string("field: ") + group_name(m.group) + " needs " + std::to_string(m.np) +
                        " bounds, metadata gives " + std::to_string(bounds.size()));
 
-    m.lipschitz_alpha = meta_double(md, "lipschitz_alpha");
-    if (m.lipschitz_alpha != gi.lipschitz_alpha)
-      throw ModelError("field: lipschitz_alpha = " + meta(md, "lipschitz_alpha") + ", but L_alpha is " +
-                       std::to_string(gi.lipschitz_alpha) + " for " + group_name(m.group));
-    const double gamma_meta = meta_double(md, "gamma");
+    if (m.flow == FlowType::Euler) {
+      read_euler_metadata(m, md, gi);
+    } else {
+      read_spline_metadata(m, md);
+    }
 
     // --- tensors: exactly the documented set
-    const std::size_t L = m.hidden.size();
-    std::set<std::string> expected = {"target", "chart_scale", "psi_scale", "kappa"};
+    std::set<std::string> expected = {"target", "chart_scale", "kappa"};
     const bool has_speed = st.contains("latent_speed");  // optional: absent = no saturation
     if (has_speed) expected.insert("latent_speed");
-    for (std::size_t i = 0; i <= L; ++i) {
-      expected.insert("psi." + std::to_string(i) + ".weight");
-      expected.insert("psi." + std::to_string(i) + ".bias");
+    if (m.flow == FlowType::Euler) {
+      add_euler_tensors(m, expected);
+      check_tensor_set(st, expected, "hidden = '" + meta(md, "hidden") + "' gives " +
+                                         std::to_string(m.hidden.size() + 1) + " layers");
+    } else {
+      add_spline_tensors(m, expected);
+      check_tensor_set(st, expected, spline_layout(m, md));
     }
-    for (const auto& kv : st.tensors())
-      if (!expected.count(kv.first))
-        throw ModelError("field: unexpected tensor '" + kv.first + "' (hidden = '" + meta(md, "hidden") + "' gives " +
-                         std::to_string(L + 1) + " layers)");
-    for (const std::string& name : expected)
-      if (!st.contains(name)) throw ModelError("field: tensor '" + name + "' is missing");
 
     const std::vector<std::int64_t> tshape =
         m.group == Group::S2 ? std::vector<std::int64_t>{3} : std::vector<std::int64_t>{m.rows, m.cols};
@@ -645,8 +729,6 @@ struct detail::FieldKernels {
         throw ModelError("field: chart_scale[" + std::to_string(i) + "] = " + std::to_string(m.D(i)) +
                          " is not " + (i < m.np ? "the bound " : "pi ") + std::to_string(want));
     }
-    m.s = tensor_with_shape(st, "psi_scale", {1}).data[0];
-    if (!(m.s > 0)) throw ModelError("field: psi_scale must be > 0");
     // kappa: one rate for every axis ([1], the paper's y_dot = -kappa y) or one per latent axis ([d])
     {
       const auto it = st.tensors().find("kappa");
@@ -666,25 +748,71 @@ struct detail::FieldKernels {
         throw ModelError("field: latent_speed must be positive and finite");
     }
 
+    if (m.flow == FlowType::Euler) {
+      read_euler_weights(m, st, md);
+    } else {
+      check_ball_rates(m);
+      read_spline_weights(m, st);
+    }
+
+    Workspace ws;
+    size_workspace(m, ws);
+    if (m.flow == FlowType::Euler) {
+      // N(0), by the very operations N(u) uses (so that psi(0) = 0 exactly).
+      m.n0.setZero(m.d);
+      mlp(m, ws, Vector::Zero(m.d), m.n0, nullptr);
+    }
+    // F(0) by the kernel that evaluates F(u), so that the target's latent is exactly 0 (Euler: F(0) = 0 exactly).
+    flow(m, ws, Vector::Zero(m.d), m.f0, nullptr);
+    return mp;
+  }
+
+  // Metadata `flow`: absent or "euler" (every format_version), "spline" (format_version 2 on).
+  static FlowType flow_type(const Metadata& md, long long version) {
+    const auto it = md.find("flow");
+    if (it == md.end() || it->second == "euler") return FlowType::Euler;
+    if (it->second != "spline")
+      throw ModelError("field: metadata flow = '" + it->second + "' is neither 'euler' nor 'spline'");
+    if (version < 2)
+      throw ModelError("field: a spline file (flow = spline) needs format_version 2, it says " +
+                       std::to_string(version));
+    return FlowType::Spline;
+  }
+
+  // --- Euler flow: steps, dt, L_alpha, psi_scale, psi.* and the gamma certificate
+  static void read_euler_metadata(FieldModel& m, const Metadata& md, const GroupInfo& gi) {
+    m.steps = static_cast<int>(meta_int_in(md, "steps", 1, kMaxSteps));
+    m.dt = 1.0 / m.steps;
+    const double dt_meta = meta_double(md, "dt");
+    if (!close_rel(dt_meta, m.dt, 1e-12))
+      throw ModelError("field: dt = " + meta(md, "dt") + " is not 1/steps (steps = " + std::to_string(m.steps) + ")");
+    m.lipschitz_alpha = meta_double(md, "lipschitz_alpha");
+    if (m.lipschitz_alpha != gi.lipschitz_alpha)
+      throw ModelError("field: lipschitz_alpha = " + meta(md, "lipschitz_alpha") + ", but L_alpha is " +
+                       std::to_string(gi.lipschitz_alpha) + " for " + group_name(m.group));
+    meta_double(md, "gamma");  // present and a number; compared with the certificate once psi_scale is read
+  }
+
+  static void add_euler_tensors(const FieldModel& m, std::set<std::string>& names) {
+    names.insert("psi_scale");
+    for (std::size_t i = 0; i <= m.hidden.size(); ++i) {
+      names.insert("psi." + std::to_string(i) + ".weight");
+      names.insert("psi." + std::to_string(i) + ".bias");
+    }
+  }
+
+  static void read_euler_weights(FieldModel& m, const SafeTensors& st, const Metadata& md) {
+    m.s = tensor_with_shape(st, "psi_scale", {1}).data[0];
+    if (!(m.s > 0)) throw ModelError("field: psi_scale must be > 0");
+    const std::size_t L = m.hidden.size();
     for (std::size_t i = 0; i <= L; ++i) {
       const int in = i == 0 ? m.d : m.hidden[i - 1];
       const int out = i == L ? m.d : m.hidden[i];
       const std::string p = "psi." + std::to_string(i);
-      const Tensor& w = tensor_with_shape(st, p + ".weight", {out, in});
-      const Tensor& b = tensor_with_shape(st, p + ".bias", {out});
-      Eigen::MatrixXd W(out, in);
-      for (int r = 0; r < out; ++r)
-        for (int c = 0; c < in; ++c) W(r, c) = w.data[static_cast<std::size_t>(r) * in + c];
-      const double sigma = Eigen::BDCSVD<Eigen::MatrixXd>(W).singularValues()(0);  // JacobiSVD: 8 s at 512x512
-      if (!(sigma <= 1.0 + kSpectralTol)) {
-        std::ostringstream os;
-        os.precision(17);
-        os << "field: Lipschitz certificate fails: sigma_max(" << p << ".weight) = " << sigma << " > 1";
-        throw ModelError(os.str());
-      }
+      Eigen::MatrixXd W = spectrally_normalised_weight(st, p + ".weight", out, in);
+      m.b.push_back(vector_tensor(st, p + ".bias", out));
       m.Wp.push_back(detail::pack_weights(W.data(), W.rows(), W.cols()));
       m.W.push_back(std::move(W));
-      m.b.push_back(Eigen::Map<const Eigen::VectorXd>(b.data.data(), out));
     }
 
     m.gamma = m.dt * m.s * m.lipschitz_alpha;
@@ -695,16 +823,100 @@ struct detail::FieldKernels {
          << kFieldGammaMax;
       throw ModelError(os.str());
     }
-    if (!close_rel(m.gamma, gamma_meta, 1e-9))
+    if (!close_rel(m.gamma, meta_double(md, "gamma"), 1e-9))
       throw ModelError("field: metadata gamma = " + meta(md, "gamma") + " disagrees with dt * psi_scale * L_alpha = " +
                        std::to_string(m.gamma));
+    // every step's Jacobian I + dt grad h has singular values in [1 - gamma, 1 + gamma] (dt Lip(h) <= gamma)
+    const double lo = 1.0 - m.gamma, hi = 1.0 + m.gamma;
+    m.conditioning = {lo, hi, std::pow(lo, m.d * m.steps), std::pow(hi, m.d * m.steps), std::pow(lo, m.steps),
+                      std::pow(hi, m.steps)};
+  }
 
-    // N(0), by the very operations N(u) uses (so that psi(0) = 0 exactly).
-    Workspace ws;
-    size_workspace(m, ws);
-    m.n0.setZero(m.d);
-    mlp(m, ws, Vector::Zero(m.d), m.n0, nullptr);
-    return mp;
+  // --- spline flow: its sizes and certificate, flow.{l}.cond.{k}.*, the rates on the ball
+  static void read_spline_metadata(FieldModel& m, const Metadata& md) {
+    SplineFlow& sf = m.spline;
+    sf.d = m.d;
+    sf.np = m.np;
+    sf.hidden = m.hidden;
+    const int layers = static_cast<int>(meta_int_in(md, "flow_layers", 1, kMaxFlowLayers));
+    sf.bins = static_cast<int>(meta_int_in(md, "spline_bins", 2, kMaxSplineBins));
+    sf.log_slope = meta_double_in(md, "spline_log_slope", 0.0, kMaxLogSlope, false);
+    sf.lipschitz = meta_double_in(md, "conditioner_lipschitz", 0.0, kMaxConditionerLipschitz, true);
+    if (m.d == 1 && !m.hidden.empty())
+      throw ModelError("field: a spline flow on " + std::string(group_name(m.group)) +
+                       " (d = 1) has no conditioner network: metadata hidden must be empty, not '" +
+                       meta(md, "hidden") + "'");
+    sf.layers.resize(static_cast<std::size_t>(layers));
+    for (int l = 0; l < layers; ++l) sf.layers[static_cast<std::size_t>(l)].coordinate = l % m.d;
+
+    // The certificate depends on the sizes alone: the file's bound_* entries must be the recomputed ones.
+    m.conditioning = spline_certificate(sf.d, sf.np, layers, sf.log_slope, sf.lipschitz);
+    const ConditioningBounds& c = m.conditioning;
+    const std::pair<const char*, double> certificate[] = {
+        {"bound_slope_min", c.slope_min}, {"bound_slope_max", c.slope_max}, {"bound_det_min", c.det_min},
+        {"bound_det_max", c.det_max},     {"bound_sigma_min", c.sigma_min}, {"bound_sigma_max", c.sigma_max}};
+    for (const auto& [key, want] : certificate) {
+      double written = 0;
+      if (!parse_number(meta(md, key), written) || !same_bound(written, want)) {
+        std::ostringstream os;
+        os.precision(17);
+        os << "field: metadata " << key << " = '" << meta(md, key)
+           << "' disagrees with the recomputed conditioning certificate (" << want << ")";
+        throw ModelError(os.str());
+      }
+    }
+  }
+
+  static void add_spline_tensors(const FieldModel& m, std::set<std::string>& names) {
+    const SplineFlow& sf = m.spline;
+    for (std::size_t l = 0; l < sf.layers.size(); ++l) {
+      if (m.d == 1) {
+        names.insert(spline_tensor(l, 0, "bias"));
+        continue;
+      }
+      for (std::size_t k = 0; k <= sf.hidden.size(); ++k) {
+        names.insert(spline_tensor(l, k, "weight"));
+        names.insert(spline_tensor(l, k, "bias"));
+      }
+    }
+  }
+
+  static std::string spline_layout(const FieldModel& m, const Metadata& md) {
+    const std::string L = std::to_string(m.spline.layers.size());
+    if (m.d == 1) return "a spline file of d = 1 has flow.{l}.cond.0.bias for l < flow_layers = " + L + ", no psi.*";
+    return "a spline file has flow.{l}.cond.{k}.weight and .bias for l < flow_layers = " + L + ", k <= " +
+           std::to_string(m.hidden.size()) + " (hidden = '" + meta(md, "hidden") + "'), no psi.* or psi_scale";
+  }
+
+  static void read_spline_weights(FieldModel& m, const SafeTensors& st) {
+    SplineFlow& sf = m.spline;
+    const int nout = sf.bins - 1;
+    const std::size_t H = sf.hidden.size();
+    for (std::size_t l = 0; l < sf.layers.size(); ++l) {
+      SplineLayer& layer = sf.layers[l];
+      if (m.d == 1) {
+        layer.b.push_back(vector_tensor(st, spline_tensor(l, 0, "bias"), nout));
+        continue;
+      }
+      for (std::size_t k = 0; k <= H; ++k) {
+        const int in = k == 0 ? m.d - 1 : sf.hidden[k - 1];
+        const int out = k == H ? nout : sf.hidden[k];
+        layer.W.push_back(spectrally_normalised_weight(st, spline_tensor(l, k, "weight"), out, in));
+        layer.b.push_back(vector_tensor(st, spline_tensor(l, k, "bias"), out));
+      }
+    }
+  }
+
+  // -K (y - y*) keeps the latent ball invariant only if K is a multiple of I on its axes.
+  static void check_ball_rates(const FieldModel& m) {
+    for (int i = m.np + 1; i < m.d; ++i)
+      if (m.kappa(i) != m.kappa(m.np)) {
+        std::ostringstream os;
+        os.precision(17);
+        os << "field: a spline flow needs equal latent rates on the rotation axes " << m.np << ".." << m.d - 1
+           << " (kappa[" << i << "] = " << m.kappa(i) << ", kappa[" << m.np << "] = " << m.kappa(m.np) << ")";
+        throw ModelError(os.str());
+      }
   }
 };
 
@@ -761,6 +973,12 @@ const Eigen::MatrixXd& VectorField::target() const noexcept { return m_->target;
 int VectorField::steps() const noexcept { return m_->steps; }
 double VectorField::dt() const noexcept { return m_->dt; }
 const std::vector<int>& VectorField::hidden() const noexcept { return m_->hidden; }
+FlowType VectorField::flow_type() const noexcept { return m_->flow; }
+int VectorField::flow_layers() const noexcept {
+  return m_->flow == FlowType::Spline ? static_cast<int>(m_->spline.layers.size()) : m_->steps;
+}
+int VectorField::spline_bins() const noexcept { return m_->spline.bins; }
+const ConditioningBounds& VectorField::conditioning() const noexcept { return m_->conditioning; }
 double VectorField::kappa() const noexcept { return m_->kappa_min; }
 const Vector& VectorField::latent_rates() const noexcept { return m_->kappa; }
 double VectorField::latent_speed() const noexcept { return m_->latent_speed; }

@@ -87,12 +87,16 @@ class AuditResult:
     worst_rotation_error: float
     worst_latent: float
     seconds_simulated: float
+    dt: float = 0.0
+    max_speed: float = 0.0       # the largest |velocity| met on any path at any step
+    non_finite: int = 0          # starts whose velocity became NaN/inf (counted as failures)
 
     def summary(self) -> str:
         return (f"{self.starts - self.failures}/{self.starts} random starts reached the target "
-                f"({self.failures} failed) after {self.seconds_simulated:g} s; worst final error "
-                f"{self.worst_position_error:.2e} m, {self.worst_rotation_error:.2e} rad; worst |latent| "
-                f"{self.worst_latent:.2e}")
+                f"({self.failures} failed, {self.non_finite} non-finite) after {self.seconds_simulated:g} s at a "
+                f"fixed step dt = {self.dt:g} s; worst final error {self.worst_position_error:.2e} m, "
+                f"{self.worst_rotation_error:.2e} rad; worst |latent| {self.worst_latent:.2e}; largest speed "
+                f"{self.max_speed:.3g}")
 
 
 def field_bounds(field) -> np.ndarray:
@@ -107,17 +111,25 @@ def field_bounds(field) -> np.ndarray:
 def audit(field, starts: int = 10000, seconds: float = 20.0, dt: float = 0.01, tol: float = 1e-3,
           seed: int = 0, x0: Optional[np.ndarray] = None,
           velocity: Optional[Callable[[np.ndarray], np.ndarray]] = None) -> AuditResult:
-    """Integrate ``field`` (a liesvf.VectorField) from random starts and count those that do not end within
-    ``tol`` (metres and radians) of the target."""
+    """Integrate ``field`` (a liesvf.VectorField) from random starts by explicit steps of exactly ``dt`` (no
+    sub-steps: what a controller at that rate does) and count those that do not end within ``tol`` (metres and
+    radians) of the target. A start whose velocity becomes non-finite is frozen there and counted as a failure."""
     group = field.group
     target = np.asarray(field.target)
     x = random_poses(group, starts, target, field_bounds(field), seed) if x0 is None else np.array(x0)
     velocity = velocity or field.evaluate
     steps = int(round(seconds / dt))
+    bad = np.zeros(len(x), dtype=bool)
+    max_speed = 0.0
     for _ in range(steps):
-        x = integrate_step(group, x, velocity(x), dt)
+        v = velocity(x)
+        finite = np.isfinite(v).all(-1)
+        bad |= ~finite
+        v = np.where(bad[:, None], 0.0, v)
+        max_speed = max(max_speed, float(np.linalg.norm(v, axis=-1).max(initial=0.0)))
+        x = integrate_step(group, x, v, dt)
     pos, rot = distance_to_target(group, x, target)
-    ok = (pos < tol) & (rot < tol)
+    ok = (pos < tol) & (rot < tol) & ~bad
     lat = np.linalg.norm(field.latent(x), axis=-1) if hasattr(field, "latent") else np.zeros(len(x))
     return AuditResult(int(len(x)), int((~ok).sum()), float(pos.max()), float(rot.max()),
-                       float(lat.max()), steps * dt)
+                       float(lat.max()), steps * dt, dt=float(dt), max_speed=max_speed, non_finite=int(bad.sum()))

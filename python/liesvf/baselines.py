@@ -162,7 +162,7 @@ class CouplingFlowField(StableVectorField):
                  final_scale: bool = False, latent_rates: Optional[ArrayLike] = None,
                  latent_speed: Optional[float] = None):
         super().__init__(group, target=target, bounds=bounds, hidden=hidden, layers=layers, steps=1,
-                         latent_rates=latent_rates, latent_speed=latent_speed)
+                         latent_rates=latent_rates, latent_speed=latent_speed, flow="euler")
         # The bounded flow's parameters are not used: drop them so the optimiser and state_dict see only ours.
         del self.psi
         del self.gamma_logit

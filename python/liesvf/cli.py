@@ -54,7 +54,16 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--out", required=True, help="output .safetensors")
     t.add_argument("--target", type=_floats, help="target pose, row-major (default: mean end pose / last pose)")
     t.add_argument("--bounds", type=_floats, help="SE2/SE3 workspace half-widths in metres (default: from data)")
-    t.add_argument("--steps", type=_positive_int, default=10, help="Euler steps of the flow")
+    t.add_argument("--flow", choices=("spline", "euler"), default="spline",
+                   help="the bounded flow: Euler steps of a capped residual field, or spline coupling layers "
+                        "(docs/conventions.md)")
+    t.add_argument("--steps", type=_positive_int, default=10, help="Euler steps of the flow (--flow euler)")
+    t.add_argument("--spline-layers", type=_positive_int, help="coupling layers (--flow spline; default max(10, 2d))")
+    t.add_argument("--spline-bins", type=_positive_int, default=16, help="bins per spline (--flow spline)")
+    t.add_argument("--spline-log-slope", type=_positive_float, default=1.0,
+                   help="E: every spline slope is in [exp(-2E), exp(2E)] (--flow spline)")
+    t.add_argument("--spline-lipschitz", type=_positive_float, default=5.0,
+                   help="Lipschitz bound of each conditioner (--flow spline)")
     t.add_argument("--hidden", type=_positive_int, default=32)
     t.add_argument("--layers", type=_positive_int, default=2)
     t.add_argument("--latent-rates", type=_floats,
@@ -135,8 +144,15 @@ def cmd_train(args) -> int:
         else:
             local = (demos.poses[:, :n, n] - target[:n, n]) @ target[:n, :n]
             bounds = np.abs(local).max(axis=0) * 1.5 + 0.05
+    spline = {}
+    if args.flow == "spline":
+        if args.spline_bins < 2:
+            raise ValueError("--spline-bins must be >= 2")
+        spline = dict(spline_layers=args.spline_layers, spline_bins=args.spline_bins,
+                      spline_log_slope=args.spline_log_slope, spline_lipschitz=args.spline_lipschitz)
     model = StableVectorField(demos.group, target=target, bounds=bounds, hidden=args.hidden, layers=args.layers,
-                              steps=args.steps, latent_rates=args.latent_rates, latent_speed=args.latent_speed)
+                              steps=args.steps, latent_rates=args.latent_rates, latent_speed=args.latent_speed,
+                              flow=args.flow, **spline)
     ckpt = args.checkpoint_dir or (os.path.splitext(args.out)[0] + ".ckpt")
     res = fit(model, demos, steps=args.iterations, batch_size=args.batch_size, lr=args.lr, seed=args.seed,
               checkpoint_dir=ckpt, resume=args.resume, progress=not args.no_progress)
@@ -167,6 +183,10 @@ def cmd_check(args) -> int:
     seconds = (args.seconds if args.seconds is not None
                else default_audit_seconds(field.kappa, args.tol, field.latent_speed, extent))
     res = audit(field, starts=args.starts, seconds=seconds, dt=args.dt, tol=args.tol, seed=args.seed)
+    c = field.conditioning
+    print(f"{args.model}: {field.group}, {field.flow_type} flow; certified flow Jacobian: slope in "
+          f"[{c['slope_min']:.3g}, {c['slope_max']:.3g}], singular values in [{c['sigma_min']:.3g}, "
+          f"{c['sigma_max']:.3g}]")
     print(res.summary())
     return 0 if res.failures == 0 else 1
 

@@ -65,15 +65,18 @@ def run_arm(urdf: str, base: str, tip: str, field_path: str, q0, home=None, rate
     return run
 
 
-def plot_runs(runs: Sequence[ArmRun], demos, target, path: str) -> None:
-    """End-effector paths (with the demonstrations if given) and the errors over time."""
+def plot_runs(runs: Sequence[ArmRun], demos, target, path: str, held_out=None) -> None:
+    """End-effector paths (with the demonstrations if given) and the errors over time; with ``held_out`` =
+    (demonstrations, {name: rollouts}) a third panel overlays held-out demonstrations and the rollouts from
+    their first poses."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig = plt.figure(figsize=(12, 5))
-    ax = fig.add_subplot(1, 2, 1, projection="3d")
+    panels = 3 if held_out else 2
+    fig = plt.figure(figsize=(6 * panels, 5))
+    ax = fig.add_subplot(1, panels, 1, projection="3d")
     if demos is not None:
         for i, traj in enumerate(demos.trajectories):
             ax.plot(*traj[:, :3, 3].T, color="0.75", lw=0.6, label="demonstrations" if i == 0 else None)
@@ -87,7 +90,7 @@ def plot_runs(runs: Sequence[ArmRun], demos, target, path: str) -> None:
     ax.set_zlabel("z [m]")
     ax.set_title("tool position (C++ controller, simulated arm)")
     ax.legend(fontsize=7, loc="upper left")
-    ax2 = fig.add_subplot(1, 2, 2)
+    ax2 = fig.add_subplot(1, panels, 2)
     for run in runs:
         t = run.trajectory["t"]
         ax2.semilogy(t, np.maximum(run.trajectory["position_error"], 1e-9), color="tab:blue", lw=0.8)
@@ -96,6 +99,21 @@ def plot_runs(runs: Sequence[ArmRun], demos, target, path: str) -> None:
     ax2.axhline(SUCCESS_ROTATION, color="tab:red", ls=":", lw=1)
     ax2.set_xlabel("t [s]")
     ax2.set_title("error to target: position [m] (blue), rotation [rad] (red)")
+    if held_out:
+        trajs, rollouts = held_out
+        ax3 = fig.add_subplot(1, panels, 3, projection="3d")
+        styles = {"ours": dict(color="tab:blue", lw=1.4), "prior": dict(color="tab:orange", lw=1.0, ls=":")}
+        for i, traj in enumerate(trajs):
+            ax3.plot(*traj[:, :3, 3].T, color="k", lw=1.0, ls="--", label="held-out demonstration" if i == 0 else None)
+            ax3.scatter(*traj[0, :3, 3], s=10, color="k")
+            for name, paths in rollouts.items():
+                label = {"ours": "learned field", "prior": "straight-line prior"}.get(name, name)
+                ax3.plot(*paths[i][:, :3, 3].T, label=label if i == 0 else None, **styles.get(name, {}))
+        ax3.set_title("imitation: rollouts from the held-out demos' starts")
+        ax3.set_xlabel("x [m]")
+        ax3.set_ylabel("y [m]")
+        ax3.set_zlabel("z [m]")
+        ax3.legend(fontsize=7, loc="upper left")
     fig.tight_layout()
     os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
     fig.savefig(path, dpi=110)
@@ -110,29 +128,38 @@ def run_demo(out: str = "out/demo", iterations: int = 1500, seconds: float = 15.
     from . import Robot, VectorField
     from .models import StableVectorField
     from .pouring import KUKA_BASE, KUKA_TIP, PAPER_HOME_POSTURE, PAPER_INITIAL_CONFIGURATIONS, pouring_task, repo_urdf
-    from .train import fit
+    from .reproduction import reproduce_demonstrations
+    from .train import default_validation_trajectories, fit
 
     os.makedirs(out, exist_ok=True)
     torch.manual_seed(seed)
     task = pouring_task()
-    print(f"[1/4] pouring data: {task.demos.num_trajectories} demonstrations, {len(task.demos)} samples; "
+    print(f"[1/5] pouring data: {task.demos.num_trajectories} demonstrations, {len(task.demos)} samples; "
           f"target = their mean end pose; workspace box half-widths {np.round(task.bounds, 3).tolist()} m")
     model = StableVectorField("SE3", target=task.target, bounds=task.bounds)
     res = fit(model, task.demos, steps=iterations, seed=seed, checkpoint_dir=os.path.join(out, "checkpoints"),
               progress=progress)
-    print(f"[2/4] trained in {res.seconds:.1f} s: held-out velocity MSE {res.val_mse[-1]:.4f} "
+    print(f"[2/5] trained in {res.seconds:.1f} s: held-out velocity MSE {res.val_mse[-1]:.4f} "
           f"= {res.final_val_ratio:.2f} x the MSE of standing still")
     path = os.path.join(out, "pouring.safetensors")
     model.export(path)
     field = VectorField.load(path)
-    print(f"[3/4] exported {path}; C++ VectorField loaded ({field.group}, certificate verified)")
+    print(f"[3/5] exported {path}; C++ VectorField loaded ({field.group}, {field.flow_type} flow, certificate "
+          f"verified)")
+    held = default_validation_trajectories(task.demos.num_trajectories)
+    trajs = [task.demos.trajectories[i] for i in held]
+    errs, rollouts = reproduce_demonstrations("SE3", {"ours": field.evaluate}, trajs, task.demos.dt,
+                                              prior_kappa=field.kappa, target=task.target)
+    print(f"[4/5] the {len(trajs)} held-out demonstrations rolled out from their first poses (task space, "
+          f"dt = {task.demos.dt:g} s): learned field {errs['ours']}; straight-line prior {errs['prior']} "
+          f"(path = mean distance to the nearest rollout point, m)")
 
     robot = Robot.from_urdf(repo_urdf("kuka_lwr4.urdf"), KUKA_BASE, KUKA_TIP)
     t0 = time.perf_counter()
     runs = [closed_loop(robot, field.task_field(), q0, home=PAPER_HOME_POSTURE, seconds=seconds)
             for q0 in PAPER_INITIAL_CONFIGURATIONS]
     wall = time.perf_counter() - t0
-    print(f"[4/4] C++ controller at 1 kHz on the simulated KUKA LWR 4, {seconds:g} s from each of the paper's 10 "
+    print(f"[5/5] C++ controller at 1 kHz on the simulated KUKA LWR 4, {seconds:g} s from each of the paper's 10 "
           f"initial configurations ({wall:.1f} s wall):")
     for i, run in enumerate(runs):
         print(f"  start {i}: {run}")
@@ -140,9 +167,10 @@ def run_demo(out: str = "out/demo", iterations: int = 1500, seconds: float = 15.
     print(f"result: {ok}/{len(runs)} starts reached the target (within {SUCCESS_POSITION * 100:g} cm and "
           f"{SUCCESS_ROTATION} rad)")
     plot = os.path.join(out, "demo.png")
-    plot_runs(runs, task.demos, task.target, plot)
+    plot_runs(runs, task.demos, task.target, plot, held_out=(trajs, rollouts))
     summary = {"success": ok, "starts": len(runs), "train_seconds": res.seconds, "val_mse": res.val_mse[-1],
-               "val_ratio": res.final_val_ratio,
+               "val_ratio": res.final_val_ratio, "flow": field.flow_type,
+               "held_out_reproduction": {k: vars(v) for k, v in errs.items()},
                "final_position_error": [r.final_position_error for r in runs],
                "final_rotation_error": [r.final_rotation_error for r in runs]}
     with open(os.path.join(out, "summary.json"), "w") as f:

@@ -21,9 +21,12 @@ from torch import nn
 from .groups import (GAMMA_MAX, LIPSCHITZ_ALPHA, POSE_SHAPE, POSITION_DIM, TANGENT_DIM, VELOCITY_DIM,
                      check_group)
 from .lie import torch as lt
+from .spline import SplineCouplingFlow
 
 FORMAT_NAME = "liesvf-field"
-FORMAT_VERSION = 1
+FORMAT_VERSION = 1          # Euler files (readable by every liesvf)
+FORMAT_VERSION_SPLINE = 2   # spline files (the flow-type entry and its tensors)
+FLOWS = ("euler", "spline")
 
 ArrayLike = Union[np.ndarray, torch.Tensor, Sequence[float]]
 
@@ -91,15 +94,27 @@ class StableVectorField(nn.Module):
             learned ``v``) for ``y_dot = -sigma(y) K y``, ``sigma = (1 + |K y|^2 / v^2)^-1/2``: the latent speed
             saturates at ``v`` far from the target (demonstrations that cruise at a constant speed), unchanged near
             it. Either keeps ``1/2 |y|^2`` a Lyapunov function: its rate is ``-sigma y^T K y < 0``.
+        flow: "spline" (default: one-coordinate spline coupling layers with certified slopes, ``liesvf.spline``;
+            ``hidden`` x ``layers`` is each conditioner's size) or "euler" (K Euler steps of a Lipschitz-capped
+            residual field, ``steps``; the earlier default, kept). ``y`` is measured from the latent equilibrium
+            ``y* = D F(0)`` (0 for Euler). Why spline is the default: docs/results.md.
+        spline_layers: number of coupling layers (default ``max(10, 2 d)``); spline_bins: bins per spline;
+        spline_log_slope: E, every spline slope in ``[e^-2E, e^2E]``; spline_lipschitz: L_c, each conditioner's
+            Lipschitz bound.
 
     ``forward(x)``: poses ``[B, *pose_shape]`` -> velocities ``[B, m]``.
     """
 
     def __init__(self, group: str, target: Optional[ArrayLike] = None, bounds: Optional[ArrayLike] = None,
                  hidden: int = 32, layers: int = 2, steps: int = 10,
-                 latent_rates: Optional[ArrayLike] = None, latent_speed: Optional[float] = None):
+                 latent_rates: Optional[ArrayLike] = None, latent_speed: Optional[float] = None,
+                 flow: str = "spline", spline_layers: Optional[int] = None, spline_bins: int = 16,
+                 spline_log_slope: float = 1.0, spline_lipschitz: float = 5.0):
         super().__init__()
         self.group = check_group(group)
+        if flow not in FLOWS:
+            raise ValueError(f"flow must be one of {', '.join(FLOWS)}, got {flow!r}")
+        self.flow_type = flow
         if int(hidden) < 1 or int(layers) < 1 or int(steps) < 1:
             raise ValueError(f"hidden, layers and steps must be >= 1 (got {hidden}, {layers}, {steps})")
         self.hidden, self.layers, self.steps = int(hidden), int(layers), int(steps)
@@ -122,10 +137,20 @@ class StableVectorField(nn.Module):
             self.bounds = ()
         self._chart_scale = torch.tensor(list(self.bounds) + [math.pi] * (self.dim - self.npos), dtype=torch.float64)
 
-        sizes = [self.dim] + [self.hidden] * self.layers + [self.dim]
-        self.psi = nn.ModuleList(SpectralLinear(a, b) for a, b in zip(sizes[:-1], sizes[1:]))
-        self.gamma_logit = nn.Parameter(torch.tensor(0.0))  # gamma = GAMMA_MAX * sigmoid(.)
+        if flow == "euler":
+            sizes = [self.dim] + [self.hidden] * self.layers + [self.dim]
+            self.psi = nn.ModuleList(SpectralLinear(a, b) for a, b in zip(sizes[:-1], sizes[1:]))
+            self.gamma_logit = nn.Parameter(torch.tensor(0.0))  # gamma = GAMMA_MAX * sigmoid(.)
+        else:
+            nl = max(10, 2 * self.dim) if spline_layers is None else int(spline_layers)
+            self.spline = SplineCouplingFlow(self.dim, self.npos, nl, bins=int(spline_bins), hidden=self.hidden,
+                                             depth=self.layers, log_slope=float(spline_log_slope),
+                                             lipschitz=float(spline_lipschitz))
         self._init_latent_dynamics(latent_rates, latent_speed)
+        if flow == "spline" and self.dim - self.npos >= 2 and len(set(self._rates_list[self.npos:])) > 1:
+            # -K (y - y*) keeps the rotation ball invariant only if K is a multiple of I on the ball's axes
+            raise ValueError("the spline flow needs equal latent rates on the rotation axes "
+                             f"({self._rates_list[self.npos:]})")
 
     def _init_latent_dynamics(self, latent_rates, latent_speed) -> None:
         """kappa (learned), the fixed relative rates r and the optional learned speed limit v."""
@@ -187,7 +212,8 @@ class StableVectorField(nn.Module):
         return torch.exp(self.log_latent_speed) if self.latent_speed_init is not None else None
 
     def latent_velocity_normalised(self, fu: torch.Tensor) -> torch.Tensor:
-        """``D^-1 y_dot = -sigma(y) K F(u)`` [B, d] at ``fu = F(u)`` [B, d] (y = D F(u); K, D diagonal)."""
+        """``D^-1 y_dot = -sigma(y) K (F(u) - F(0))`` [B, d] at ``fu = F(u) - F(0)`` [B, d] (the latent
+        displacement from the equilibrium, normalised: ``y - y* = D fu``; K, D diagonal)."""
         kf = self.latent_rates * fu
         v = self.latent_speed
         if v is not None:
@@ -252,6 +278,8 @@ class StableVectorField(nn.Module):
 
     def flow(self, u: torch.Tensor, with_jacobian: bool = True):
         """F(u) [B, d] and J_F(u) [B, d, d] (None if not asked for) in normalised coordinates."""
+        if self.flow_type == "spline":
+            return self.spline(u, with_jacobian)
         weights = self._weights()
         offset = self._mlp(torch.zeros(1, self.dim, dtype=u.dtype), weights)[0]
         s = self.psi_scale()
@@ -268,8 +296,11 @@ class StableVectorField(nn.Module):
     def inverse_flow(self, y_u: torch.Tensor, tol: float = 1e-13, max_iter: int = 1000) -> torch.Tensor:
         """F^-1 in normalised coordinates by the fixed-point iteration u <- u_next - dt h(u) per step.
 
-        Converges because dt Lip(h) <= gamma < 1 (contraction). Shapes: ``[B, d] -> [B, d]``.
+        Converges because dt Lip(h) <= gamma < 1 (contraction). The spline flow is inverted exactly (``tol`` and
+        ``max_iter`` are ignored). Shapes: ``[B, d] -> [B, d]``.
         """
+        if self.flow_type == "spline":
+            return self.spline.inverse(y_u)
         weights = self._weights()
         offset = self._mlp(torch.zeros(1, self.dim, dtype=y_u.dtype), weights)[0]
         s = self.psi_scale()
@@ -293,10 +324,20 @@ class StableVectorField(nn.Module):
         x = torch.as_tensor(x, dtype=self.dtype)
         return lt.chart_log(self.group, x, self.target)
 
+    def flow_equilibrium(self) -> torch.Tensor:
+        """F(0) [d], the latent equilibrium in normalised units (exactly 0 for the Euler flow)."""
+        return self.flow(torch.zeros(1, self.dim, dtype=self.dtype), with_jacobian=False)[0][0]
+
     def chart_velocity(self, z: torch.Tensor) -> torch.Tensor:
         """Chart velocity z_dot [B, d] at chart coordinates z [B, d]."""
         u = z / self.chart_scale
-        fu, jac = self.flow(u)
+        if self.flow_type == "spline":   # F(0) in the same call (one pass of small ops, not two)
+            fu, jac = self.flow(torch.cat([u.reshape(-1, self.dim), u.new_zeros(1, self.dim)]))
+            fu = (fu[:-1] - fu[-1]).reshape(u.shape)
+            jac = jac[:-1].reshape(*u.shape, self.dim)
+        else:
+            fu, jac = self.flow(u)
+            fu = fu - self.flow_equilibrium()
         u_dot = torch.linalg.solve(jac, self.latent_velocity_normalised(fu).unsqueeze(-1)).squeeze(-1)
         return u_dot * self.chart_scale
 
@@ -310,21 +351,26 @@ class StableVectorField(nn.Module):
         return self.velocity_from_chart(self.chart(x))
 
     def latent(self, x: torch.Tensor) -> torch.Tensor:
-        """y = D F(D^-1 chart(x)) [B, d]; zero exactly at the target, y = z outside the domain."""
+        """y - y* = D (F(D^-1 chart(x)) - F(0)) [B, d]: zero exactly at the target; y = z outside the domain."""
         fu, _ = self.flow(self.chart(x) / self.chart_scale, with_jacobian=False)
-        return fu * self.chart_scale
+        return (fu - self.flow_equilibrium()) * self.chart_scale
 
     def potential(self, x: torch.Tensor) -> torch.Tensor:
-        """1/2 |y|^2 [B]: a Lyapunov function of the field (d/dt = -sigma y^T K y <= -2 sigma kappa potential)."""
+        """1/2 |y - y*|^2 [B]: a Lyapunov function of the field (d/dt = -sigma (y - y*)^T K (y - y*))."""
         y = self.latent(x)
         return 0.5 * (y * y).sum(-1)
 
     # ---------------------------------------------------------------------------------------------------
     def config(self) -> dict:
         """Constructor arguments (JSON-serialisable), enough to rebuild the module."""
-        return {"group": self.group, "target": self._target.numpy().tolist(),
-                "bounds": list(self.bounds) or None, "hidden": self.hidden, "layers": self.layers,
-                "steps": self.steps, **self._latent_config()}
+        out = {"group": self.group, "target": self._target.numpy().tolist(),
+               "bounds": list(self.bounds) or None, "hidden": self.hidden, "layers": self.layers,
+               "steps": self.steps, **self._latent_config(), "flow": self.flow_type}
+        if self.flow_type == "spline":
+            sp = self.spline
+            out.update(spline_layers=sp.layers, spline_bins=sp.bins, spline_log_slope=sp.log_slope,
+                       spline_lipschitz=sp.lipschitz)
+        return out
 
     def _latent_config(self) -> dict:
         """The latent-dynamics arguments, only where they are not the defaults (older configs stay valid)."""
@@ -350,12 +396,19 @@ class StableVectorField(nn.Module):
         model.eval()
         with torch.no_grad():
             tensors = {}
-            for i, (w, b) in enumerate(model._weights()):
-                tensors[f"psi.{i}.weight"] = w.contiguous()
-                tensors[f"psi.{i}.bias"] = b.detach().clone().contiguous()
+            if self.flow_type == "euler":
+                for i, (w, b) in enumerate(model._weights()):
+                    tensors[f"psi.{i}.weight"] = w.contiguous()
+                    tensors[f"psi.{i}.bias"] = b.detach().clone().contiguous()
+                tensors["psi_scale"] = model.psi_scale().reshape(1).clone()
+            else:
+                for layer in range(model.spline.layers):
+                    for k, (w, b) in enumerate(model.spline.effective_weights(layer)):
+                        if w is not None:
+                            tensors[f"flow.{layer}.cond.{k}.weight"] = w.detach().clone().contiguous()
+                        tensors[f"flow.{layer}.cond.{k}.bias"] = b.detach().clone().contiguous()
             tensors["target"] = self._target.clone().contiguous()
             tensors["chart_scale"] = model.chart_scale.clone().contiguous()
-            tensors["psi_scale"] = model.psi_scale().reshape(1).clone()
             rates = model.latent_rates.detach()
             # one rate for every axis is stored as [1] (the paper's field), else one per axis [d]
             tensors["kappa"] = (rates[:1] if model.isotropic else rates).clone().contiguous()
@@ -364,14 +417,25 @@ class StableVectorField(nn.Module):
             for name, t in tensors.items():
                 if not torch.isfinite(t).all():
                     raise ValueError(f"cannot export: tensor {name} is not finite")
-        metadata = {
-            "format": FORMAT_NAME, "format_version": str(FORMAT_VERSION), "group": self.group,
-            "steps": str(self.steps), "dt": repr(self.dt), "activation": "tanh",
-            "hidden": ",".join([str(self.hidden)] * self.layers),
-            "bounds": ",".join(repr(b) for b in self.bounds), "gamma": repr(model.gamma.item()),
-            "gamma_max": repr(GAMMA_MAX), "lipschitz_alpha": repr(self.lipschitz_alpha),
-            "liesvf_version": __version__, "config": json.dumps(self.config()),
-        }
+        common = {"format": FORMAT_NAME, "group": self.group, "activation": "tanh",
+                  "hidden": ",".join([str(self.hidden)] * self.layers),
+                  "bounds": ",".join(repr(b) for b in self.bounds),
+                  "liesvf_version": __version__, "config": json.dumps(self.config())}
+        if self.flow_type == "euler":
+            metadata = {
+                **common, "format_version": str(FORMAT_VERSION),
+                "steps": str(self.steps), "dt": repr(self.dt), "gamma": repr(model.gamma.item()),
+                "gamma_max": repr(GAMMA_MAX), "lipschitz_alpha": repr(self.lipschitz_alpha)}
+        else:
+            sp = model.spline
+            cert = sp.certificate()
+            metadata = {
+                **common, "format_version": str(FORMAT_VERSION_SPLINE), "flow": "spline",
+                "flow_layers": str(sp.layers), "spline_bins": str(sp.bins),
+                "spline_log_slope": repr(sp.log_slope), "conditioner_lipschitz": repr(sp.lipschitz),
+                **{f"bound_{k}": repr(v) for k, v in cert.items()}}
+            if self.dim == 1:
+                metadata["hidden"] = ""
         atomic_write(path, lambda tmp: save_file(tensors, tmp, metadata=metadata))
 
 

@@ -57,9 +57,11 @@ std::string read_file(const std::string& path) {
   return ss.str();
 }
 
-// Valid files written by the torch exporter (the fuzzer's seeds, tests/fuzz/make_corpus.py).
-std::string exported(const std::string& group) {
-  return read_file(kSrc + "/tests/fuzz/corpus/field_" + group + ".safetensors");
+// Valid files written by the torch exporter (the fuzzer's seeds, tests/fuzz/make_corpus.py): per group an Euler
+// file and a spline file.
+const char* const kFlows[] = {"euler", "spline"};
+std::string exported(const std::string& group, const std::string& flow = "euler") {
+  return read_file(kSrc + "/tests/fuzz/corpus/field_" + (flow == "spline" ? "spline_" : "") + group + ".safetensors");
 }
 
 // The file split into its parts, read independently of the library: header JSON and data buffer.
@@ -134,20 +136,24 @@ int urdf_outcome(const std::function<Robot()>& make) {
 // ---- weight files -------------------------------------------------------------------------------------------
 
 TEST(BadWeightFile, TheExportedFilesOfEveryGroupLoad) {
+  for (const char* flow : kFlows)
   for (const char* g : kGroups) {
-    SCOPED_TRACE(g);
-    const VectorField f = VectorField::from_bytes(exported(g));
+    SCOPED_TRACE(std::string(flow) + " " + g);
+    const VectorField f = VectorField::from_bytes(exported(g, flow));
     EXPECT_STREQ(liesvf::group_name(f.group()), g);
+    EXPECT_EQ(f.flow_type(), std::string(flow) == "spline" ? liesvf::FlowType::Spline : liesvf::FlowType::Euler);
     VectorField::Workspace ws(f);
-    // F(0) = 0 exactly (docs/conventions.md), so the velocity at the goal is exactly zero.
+    // The latent is measured from y* = D F(0) (0 for Euler), so the velocity at the goal is exactly zero.
     EXPECT_EQ(f.velocity(ws, f.target()).norm(), 0.0);
+    EXPECT_EQ(f.latent(ws, f.target()).norm(), 0.0);
   }
 }
 
 TEST(BadWeightFile, EveryTensorEntryCorruptedStructurally) {
+  for (const char* flow : kFlows)
   for (const char* g : kGroups) {
-    SCOPED_TRACE(g);
-    const std::string good = exported(g);
+    SCOPED_TRACE(std::string(flow) + " " + g);
+    const std::string good = exported(g, flow);
     const Parts p = split(good);
     ASSERT_EQ(join(p).substr(8 + p.header.dump().size()), p.buffer);
     ASSERT_NO_THROW(VectorField::from_bytes(join(p)));  // re-serialising the header keeps it valid
@@ -241,7 +247,7 @@ TEST(BadWeightFile, EveryMetadataKeyMissingEmptyOrContradictory) {
       for (const char* v : {"nan", "inf", "-inf", "-1", "1e999", "0x10", "1 2"})
         expect_rejected<ModelError>(with(key, v), key + " = " + v);
     // A newer (or absurd) format version is refused by name.
-    for (const char* v : {"2", "10", "2147483648", "99999999999999999999"}) {
+    for (const char* v : {"3", "10", "2147483648", "99999999999999999999"}) {
       try {
         (void)VectorField::from_bytes(with("format_version", v));
         ADD_FAILURE() << "format_version " << v << " loaded";
@@ -268,10 +274,54 @@ TEST(BadWeightFile, EveryMetadataKeyMissingEmptyOrContradictory) {
   }
 }
 
-TEST(BadWeightFile, EveryWrongHeaderLength) {
+TEST(BadWeightFile, EverySplineMetadataKeyMissingEmptyOrContradictory) {
   for (const char* g : kGroups) {
     SCOPED_TRACE(g);
-    const std::string good = exported(g);
+    const bool se = g[0] == 'S' && g[1] == 'E';
+    const Parts p = split(exported(g, "spline"));
+    auto with = [&](const std::string& key, const json& value) {
+      Parts q = p;
+      if (value.is_null()) {
+        q.header["__metadata__"].erase(key);
+      } else {
+        q.header["__metadata__"][key] = value;
+      }
+      return join(q);
+    };
+    std::vector<std::string> required = {"format", "format_version", "flow", "group", "activation", "flow_layers",
+                                         "spline_bins", "spline_log_slope", "conditioner_lipschitz",
+                                         "bound_slope_min", "bound_slope_max", "bound_det_min", "bound_det_max",
+                                         "bound_sigma_min", "bound_sigma_max", "hidden"};
+    if (se) required.push_back("bounds");
+    for (const std::string& key : required) {
+      expect_rejected<ModelError>(with(key, nullptr), "missing " + key);
+      expect_rejected<ModelError>(with(key, "\x01garbage"), "garbage " + key);
+      expect_rejected<FormatError>(with(key, 1), key + " as a JSON number");
+      if (key != "hidden" || std::string(g) != "SO2")  // SO2 has no conditioner: its hidden is empty
+        expect_rejected<ModelError>(with(key, ""), "empty " + key);
+    }
+    for (const char* key : {"flow_layers", "spline_bins", "spline_log_slope", "conditioner_lipschitz",
+                            "bound_slope_max", "bound_sigma_min"})
+      for (const char* v : {"nan", "-inf", "-1", "1e999", "0x10", "1 2"})
+        expect_rejected<ModelError>(with(key, v), std::string(key) + " = " + v);
+    // a spline file says format_version 2 (and nothing newer)
+    for (const char* v : {"1", "3"}) expect_rejected<ModelError>(with("format_version", v), v);
+    for (const char* other : kGroups)
+      if (std::string(other) != g) expect_rejected<ModelError>(with("group", other), std::string("group ") + other);
+    expect_rejected<ModelError>(with("flow", "euler"), "spline tensors as an Euler file");
+    expect_rejected<ModelError>(with("flow", "Spline"), "flow misspelt");
+    expect_rejected<ModelError>(with("spline_log_slope", "0.6"), "E contradicts the certificate");
+    if (std::string(g) != "SO2")  // (SO2 has no conditioner: its certificate does not depend on L_c)
+      expect_rejected<ModelError>(with("conditioner_lipschitz", "2.5"), "L_c contradicts the certificate");
+    EXPECT_NO_THROW(VectorField::from_bytes(with("written_by_a_newer_tool", "yes")));
+  }
+}
+
+TEST(BadWeightFile, EveryWrongHeaderLength) {
+  for (const char* flow : kFlows)
+  for (const char* g : kGroups) {
+    SCOPED_TRACE(std::string(flow) + " " + g);
+    const std::string good = exported(g, flow);
     std::uint64_t n = 0;
     for (int i = 7; i >= 0; --i) n = (n << 8) | static_cast<unsigned char>(good[static_cast<std::size_t>(i)]);
     const std::uint64_t size = good.size();
@@ -284,9 +334,10 @@ TEST(BadWeightFile, EveryWrongHeaderLength) {
 }
 
 TEST(BadWeightFile, EveryTruncationAndAppendedBytes) {
+  for (const char* flow : kFlows)
   for (const char* g : kGroups) {
-    SCOPED_TRACE(g);
-    const std::string good = exported(g);
+    SCOPED_TRACE(std::string(flow) + " " + g);
+    const std::string good = exported(g, flow);
     for (std::size_t n = 0; n < good.size(); ++n) expect_rejected<FormatError>(good.substr(0, n), "truncated");
     for (const std::string& tail : {std::string(1, '\0'), std::string(7, 'x'), std::string(8, '\0')})
       expect_rejected<FormatError>(good + tail, "appended bytes");

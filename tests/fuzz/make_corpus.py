@@ -1,5 +1,6 @@
-"""Regenerate the seed corpus of fuzz_safetensors: small valid field files from the torch exporter (one per
-group) plus the reader fixture. Run from the repo root: PYTHONPATH=python .venv/bin/python tests/fuzz/make_corpus.py
+"""Regenerate the seed corpus of fuzz_safetensors: small valid field files from the torch exporter (per group an
+Euler file and a spline file, each under the fuzzer's -max_len of 4096 bytes) plus the reader fixture. Run from the
+repo root: PYTHONPATH=python .venv/bin/python tests/fuzz/make_corpus.py
 """
 import os
 import shutil
@@ -7,6 +8,7 @@ import warnings
 
 import torch
 
+from liesvf.groups import TANGENT_DIM
 from liesvf.models import StableVectorField
 
 HERE = os.path.dirname(os.path.abspath(__file__))
@@ -15,6 +17,16 @@ warnings.simplefilter("ignore")
 torch.manual_seed(0)
 os.makedirs(OUT, exist_ok=True)
 for group in ("SO2", "SO3", "SE2", "SE3", "S2"):
-    model = StableVectorField(group, hidden=3, layers=1, steps=2).double()
+    model = StableVectorField(group, hidden=3, layers=1, steps=2, flow="euler").double()
     model.export(os.path.join(OUT, f"field_{group}.safetensors"))
+# Spline files (format_version 2): a coupling layer per coordinate (at most 4: SE3's file stays under 4096 bytes),
+# 3 bins, random parameters (a flow that moves).
+torch.manual_seed(1)
+for group in ("SO2", "SO3", "SE2", "SE3", "S2"):
+    model = StableVectorField(group, hidden=3, layers=1, flow="spline", spline_layers=min(TANGENT_DIM[group], 4),
+                              spline_bins=3).double()
+    with torch.no_grad():
+        for p in model.spline.parameters():
+            p.normal_()
+    model.export(os.path.join(OUT, f"field_spline_{group}.safetensors"))
 shutil.copy(os.path.join(HERE, "..", "data", "fields", "tiny.safetensors"), os.path.join(OUT, "tiny.safetensors"))

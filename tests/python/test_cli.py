@@ -46,7 +46,8 @@ def test_train_with_latent_rates_and_speed(tmp_path, capsys):
     write_so3_data(data)
     out = tmp_path / "so3.safetensors"
     assert main(["train", "--data", str(data), "--out", str(out), "--iterations", "30", "--hidden", "8",
-                 "--steps", "3", "--latent-rates", "1,2,4", "--latent-speed", "0.5", "--no-progress"]) == 0
+                 "--flow", "euler", "--steps", "3", "--latent-rates", "1,2,4", "--latent-speed", "0.5",
+                 "--no-progress"]) == 0
     field = VectorField.load(str(out))
     np.testing.assert_allclose(field.latent_rates / field.kappa, [1, 2, 4], rtol=1e-12)
     assert 0 < field.latent_speed < math.inf
@@ -55,6 +56,32 @@ def test_train_with_latent_rates_and_speed(tmp_path, capsys):
     assert main(["train", "--data", str(data), "--out", str(tmp_path / "bad.safetensors"), "--iterations", "2",
                  "--latent-rates", "1,2", "--no-progress"]) == 2
     assert "latent_rates must be 3 positive finite numbers" in capsys.readouterr().err
+    assert not (tmp_path / "bad.safetensors").exists()
+
+
+def test_train_flow_options_reach_the_file(tmp_path, capsys):
+    """--flow spline (the default) and its --spline-* options reach the file; check reports the certificate and
+    the largest speed met at the fixed step; --flow euler still writes an Euler file."""
+    from liesvf.field import VectorField
+
+    data = tmp_path / "so3.npz"
+    write_so3_data(data)
+    out = tmp_path / "s.safetensors"
+    assert main(["train", "--data", str(data), "--out", str(out), "--iterations", "20", "--hidden", "8",
+                 "--spline-layers", "4", "--spline-bins", "6", "--spline-log-slope", "0.7", "--spline-lipschitz", "3",
+                 "--no-progress"]) == 0
+    field = VectorField.load(str(out))
+    assert field.flow_type == "spline" and field.flow_layers == 4 and field.spline_bins == 6
+    assert field.conditioning["slope_max"] == pytest.approx(math.exp(1.4), rel=1e-12)
+    capsys.readouterr()
+    assert main(["check", str(out), "--starts", "100", "--dt", "0.05", "--seconds", "20"]) == 0
+    text = capsys.readouterr().out
+    assert "dt = 0.05" in text and "largest speed" in text and "slope in [" in text
+    assert main(["train", "--data", str(data), "--out", str(tmp_path / "e.safetensors"), "--iterations", "5",
+                 "--flow", "euler", "--steps", "2", "--no-progress"]) == 0
+    assert VectorField.load(str(tmp_path / "e.safetensors")).flow_type == "euler"
+    assert main(["train", "--data", str(data), "--out", str(tmp_path / "bad.safetensors"), "--iterations", "2",
+                 "--spline-bins", "1", "--no-progress"]) == 2
     assert not (tmp_path / "bad.safetensors").exists()
 
 

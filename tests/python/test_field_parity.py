@@ -10,7 +10,7 @@ from liesvf.groups import TANGENT_DIM
 from liesvf.models import StableVectorField
 
 GROUPS = ["SO2", "SO3", "SE2", "SE3", "S2"]
-RTOL = 1e-9
+RTOL = 1e-12
 
 
 def rot3(rng):
@@ -44,12 +44,12 @@ def random_pose(group, rng, spread):
     return x / np.linalg.norm(x)
 
 
-CONFIGS = {
-    "SO2": dict(hidden=16, layers=2, steps=5),
-    "SO3": dict(hidden=24, layers=3, steps=8),
-    "SE2": dict(hidden=16, layers=1, steps=4, bounds=[0.6, 1.1]),
-    "SE3": dict(hidden=32, layers=2, steps=10, bounds=[0.4, 0.5, 0.7]),
-    "S2": dict(hidden=16, layers=2, steps=6),
+CONFIGS = {   # Euler-flow fields (the spline flow's parity: test_spline_parity.py)
+    "SO2": dict(hidden=16, layers=2, steps=5, flow="euler"),
+    "SO3": dict(hidden=24, layers=3, steps=8, flow="euler"),
+    "SE2": dict(hidden=16, layers=1, steps=4, bounds=[0.6, 1.1], flow="euler"),
+    "SE3": dict(hidden=32, layers=2, steps=10, bounds=[0.4, 0.5, 0.7], flow="euler"),
+    "S2": dict(hidden=16, layers=2, steps=6, flow="euler"),
 }
 
 

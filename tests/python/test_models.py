@@ -1,4 +1,5 @@
-"""The guarantees of StableVectorField, each tested on every group (docs/conventions.md, issue 3)."""
+"""The guarantees of StableVectorField with the Euler flow, each tested on every group (docs/conventions.md,
+issue 3); the spline flow's are in test_spline.py."""
 import math
 
 import numpy as np
@@ -26,7 +27,7 @@ def perturbed_model(group, seed, scale=30.0, hidden=16, layers=2, steps=6, gamma
     rng = np.random.default_rng(seed)
     bounds = (0.4, 0.3, 0.5)[: (2 if group == "SE2" else 3)] if group in ("SE2", "SE3") else None
     m = StableVectorField(group, target=random_target(group, rng), bounds=bounds, hidden=hidden, layers=layers,
-                          steps=steps, **latent).double()
+                          steps=steps, flow="euler", **latent).double()
     g = torch.Generator().manual_seed(seed)
     with torch.no_grad():
         for p in m.parameters():
@@ -67,7 +68,7 @@ def in_domain(model, u):
 @pytest.mark.parametrize("group", GROUPS)
 def test_lipschitz_constant_of_alpha_holds(group, rng):
     """sup (alpha + |u| |grad alpha|) <= L_alpha, the constant the certificate relies on."""
-    m = StableVectorField(group).double()
+    m = StableVectorField(group, flow="euler").double()
     u = random_u(m, 20000, rng)
     a, g = m.alpha(u)
     bound = a + u.norm(dim=-1) * g.norm(dim=-1)
@@ -207,7 +208,7 @@ def test_global_stability_from_random_starts(group, tmp_path):
 
 
 def test_paper_size_model_runs():
-    m = StableVectorField("SE3", bounds=0.5, hidden=512, layers=2, steps=5).double().eval()
+    m = StableVectorField("SE3", bounds=0.5, hidden=512, layers=2, steps=5, flow="euler").double().eval()
     x = torch.tensor(random_poses("SE3", 8, np.eye(4), (0.5, 0.5, 0.5), seed=1))
     v = m(x)
     assert v.shape == (8, 6) and bool(torch.isfinite(v).all())

@@ -69,7 +69,7 @@ def test_bad_demonstrations_raise():
 def small_fit(tmp, **kw):
     torch.manual_seed(0)
     demos = Demonstrations.from_trajectories("SO3", so3_trajectories(), 0.05)
-    model = StableVectorField("SO3", hidden=16, layers=2, steps=4)
+    model = StableVectorField("SO3", hidden=16, layers=2, steps=4, flow="euler")   # (fit, not the flow, under test)
     res = fit(model, demos, steps=150, batch_size=64, lr=2e-2, eval_every=50, checkpoint_dir=tmp, checkpoint_every=10,
               progress=False, **kw)
     return model, res, demos

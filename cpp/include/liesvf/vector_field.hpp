@@ -1,16 +1,23 @@
 #pragma once
 // A learned stable vector field on SO(2), SO(3), SE(2), SE(3) or S2, read from the safetensors file written by
 // liesvf.models.StableVectorField.export (python). The math is docs/conventions.md ("The chart of a stable
-// field", "The bounded flow and the field", "Weight files"), evaluated exactly as the torch model does:
+// field", "The bounded flow and the field", "The spline coupling flow", "Weight files"), evaluated exactly as the
+// torch model does:
 //
-//   x --chart--> z --D^-1--> u --F--> F(u),  latent y = D F(u),  potential 1/2 |y|^2,
-//   z_dot = -D J_F(u)^-1 sigma K F(u)  --chart differential-->  public velocity (table "Poses, frames and
-//   velocities": SO3 omega_world, SE3 [p_dot; omega_world], S2 an ambient tangent 3-vector, ...),
+//   x --chart--> z --D^-1--> u --F--> F(u),  latent y - y* = D (F(u) - F(0)),  potential 1/2 |y - y*|^2,
+//   z_dot = -D J_F(u)^-1 sigma K (F(u) - F(0))  --chart differential-->  public velocity (table "Poses, frames
+//   and velocities": SO3 omega_world, SE3 [p_dot; omega_world], S2 an ambient tangent 3-vector, ...),
 //
-// i.e. the latent dynamics y_dot = -sigma(y) K y: K = diag(latent_rates()) (kappa I in the paper),
-// sigma(y) = (1 + |K y|^2 / v^2)^-1/2 a speed limit v (latent_speed(); sigma = 1 when the file has none).
+// i.e. the latent dynamics y_dot = -sigma(y) K (y - y*): K = diag(latent_rates()) (kappa I in the paper),
+// sigma(y) = (1 + |K (y - y*)|^2 / v^2)^-1/2 a speed limit v (latent_speed(); sigma = 1 when the file has none).
 //
-// F is K Euler steps u <- u + dt h(u), h = alpha psi, with J_F propagated in closed form (no autograd).
+// F is one of two flows (flow_type()), both with J_F in closed form (no autograd):
+// - Euler (format_version 1): K Euler steps u <- u + dt h(u), h = alpha psi; F(0) = 0 exactly, so y* = 0.
+// - Spline (format_version 2, metadata flow = spline): flow_layers() one-coordinate spline coupling layers of
+//   spline_bins() bins, inverted exactly; y* = D F(0) is in general not 0. For these files steps(), dt(),
+//   psi_scale(), gamma() and lipschitz_alpha() are 0 (Euler quantities) and hidden() is the widths of every
+//   layer's conditioner network.
+// conditioning() gives certified bounds on J_F over the whole domain for either flow.
 //
 // Pinocchio-style split: VectorField is the immutable model (cheap to copy, the weights are shared, safe to
 // use from many threads); VectorField::Workspace is the mutable scratch memory of one thread. Every evaluation
@@ -44,12 +51,27 @@ Group group_from_name(const std::string& name);
 
 /// The certificate's bound on dt Lip(h) (docs/conventions.md): every file must satisfy dt s L_alpha <= this.
 constexpr double kFieldGammaMax = 0.9;
-/// The format_version this reader understands.
-constexpr int kFieldFormatVersion = 1;
+/// The newest format_version this reader understands: Euler files are written as 1 (2 is also read), spline
+/// files must say 2.
+constexpr int kFieldFormatVersion = 2;
+
+/// The flow F of a field (docs/conventions.md): K Euler steps of a Lipschitz-capped residual field ("The bounded
+/// flow and the field"), or one-coordinate spline coupling layers ("The spline coupling flow").
+enum class FlowType { Euler, Spline };
+
+/// Certified bounds on J_F over the whole domain. sigma: its singular values; det: |det J_F|; slope: per Euler
+/// step the singular values of I + dt grad h, per spline layer the diagonal slope S'.
+/// Euler: slope in [1 - gamma, 1 + gamma], sigma in [(1 - gamma)^K, (1 + gamma)^K], det in [(1 - gamma)^(d K),
+/// (1 + gamma)^(d K)] (K = steps). Spline: the certificate of docs/conventions.md, recomputed by the loader and
+/// equal to the file's bound_* entries. Products over many layers may underflow to 0 or overflow to inf.
+struct ConditioningBounds {
+  double slope_min, slope_max, det_min, det_max, sigma_min, sigma_max;
+};
 
 namespace detail {
-struct FieldModel;    // the immutable data, shared by VectorField copies (vector_field.cpp)
-struct FieldKernels;  // the evaluation kernels (vector_field.cpp)
+struct FieldModel;     // the immutable data, shared by VectorField copies (vector_field.cpp)
+struct FieldKernels;   // the evaluation kernels (vector_field.cpp)
+struct SplineKernels;  // the spline flow's kernels (spline_flow.cpp)
 }  // namespace detail
 
 class VectorField {
@@ -63,7 +85,7 @@ class VectorField {
   using VectorRef = Eigen::Ref<const Eigen::VectorXd>;
 
   /// Scratch memory for one thread (the hidden activations and their Jacobians), sized for one field (or any
-  /// field with the same layer sizes). Not shareable between threads.
+  /// field with the same flow type and layer sizes). Not shareable between threads.
   class Workspace {
    public:
     explicit Workspace(const VectorField& field);
@@ -71,15 +93,24 @@ class VectorField {
    private:
     friend class VectorField;
     friend struct detail::FieldKernels;
+    friend struct detail::SplineKernels;
     Workspace() = default;
+    // Euler flow (empty for spline files)
     std::vector<Eigen::VectorXd> act_;  // tanh activations of hidden layer k, [H_k]
     std::vector<Eigen::MatrixXd> jac_;  // d act_k / d u, [H_k x d]
+    // spline flow (empty for Euler files; cpp/src/spline_flow.hpp)
+    std::vector<Eigen::VectorXd> cond_act_;  // tanh activations of conditioner hidden layer k, [H_k]
+    Eigen::VectorXd cond_grad_;              // the conditioner's reverse-mode gradient, [max(d - 1, H_k)]
+    Eigen::MatrixXd bins_;                   // one layer's per-knot vectors, [(bins + 1) x columns]
   };
 
   /// Reads and validates a field file. Throws IoError (unreadable), FormatError (not safetensors), ModelError
   /// (not a valid field: missing/extra tensors, inconsistent metadata or shapes, a newer format_version,
-  /// non-finite values, an invalid target, or a Lipschitz certificate that does not hold:
-  /// sigma_max(W_i) <= 1 + 1e-9 for every layer (BDCSVD) and dt psi_scale L_alpha <= 0.9 + 1e-12).
+  /// non-finite values, an invalid target, or a certificate that does not hold: sigma_max(W) <= 1 + 1e-9 for
+  /// every weight matrix (BDCSVD); Euler: dt psi_scale L_alpha <= 0.9 + 1e-12; spline: the bound_* metadata
+  /// equal to the recomputed certificate (relative 1e-9), spline_bins in [2, 4096], flow_layers in
+  /// [1, 10000], spline_log_slope in [0, 20], conditioner_lipschitz in (0, 1e6], equal latent rates on the
+  /// rotation axes when there are >= 2 of them).
   static VectorField load(const std::string& path);
   static VectorField from_bytes(const std::uint8_t* data, std::size_t size);
   static VectorField from_bytes(std::string_view bytes);
@@ -92,18 +123,26 @@ class VectorField {
   int pose_cols() const noexcept;     ///< 1 for S2
   /// The stored goal, pose_rows() x pose_cols().
   const Eigen::MatrixXd& target() const noexcept;
-  int steps() const noexcept;
-  double dt() const noexcept;
-  const std::vector<int>& hidden() const noexcept;  ///< hidden widths (psi has hidden().size() + 1 layers)
+  FlowType flow_type() const noexcept;
+  int flow_layers() const noexcept;  ///< spline: the number of coupling layers L; Euler: steps()
+  int spline_bins() const noexcept;  ///< spline: the bins K of every spline; Euler: 0
+  /// Certified bounds on J_F over the whole domain (see ConditioningBounds).
+  const ConditioningBounds& conditioning() const noexcept;
+  int steps() const noexcept;   ///< Euler steps K (0 for spline files)
+  double dt() const noexcept;   ///< 1 / steps() (0 for spline files)
+  /// Hidden widths: Euler, of psi (hidden().size() + 1 layers); spline, of every layer's conditioner
+  /// (hidden().size() + 1 layers; empty for SO2, which has none).
+  const std::vector<int>& hidden() const noexcept;
   /// The slowest latent rate min_i K_i (the convergence-rate bound; K = kappa * I for the paper's field).
   double kappa() const noexcept;
-  /// K (d): y_dot = -sigma(y) K y, one rate per latent axis.
+  /// K (d): y_dot = -sigma(y) K (y - y*), one rate per latent axis.
   const Vector& latent_rates() const noexcept;
-  /// v of sigma(y) = (1 + |K y|^2 / v^2)^-1/2 (the latent speed limit); +inf when the file has none (sigma = 1).
+  /// v of sigma(y) = (1 + |K (y - y*)|^2 / v^2)^-1/2 (the latent speed limit); +inf when the file has none
+  /// (sigma = 1).
   double latent_speed() const noexcept;
-  double psi_scale() const noexcept;  ///< s
-  double gamma() const noexcept;      ///< dt s L_alpha (the certified bound on dt Lip(h))
-  double lipschitz_alpha() const noexcept;
+  double psi_scale() const noexcept;  ///< s (0 for spline files)
+  double gamma() const noexcept;      ///< dt s L_alpha (the certified bound on dt Lip(h); 0 for spline files)
+  double lipschitz_alpha() const noexcept;  ///< L_alpha (0 for spline files)
   const Vector& chart_scale() const noexcept;  ///< the diagonal of D
   const std::map<std::string, std::string>& metadata() const noexcept;
 
@@ -111,10 +150,11 @@ class VectorField {
   /// z = chart(x) (chart units: metres, radians).
   Vector chart(const PoseRef& pose) const;
   Vector chart(const PoseRef& pose, const PoseRef& target) const;
-  /// y = D F(D^-1 z).
+  /// y - y* = D (F(D^-1 z) - F(0)), z = chart(x): 0 at the target (exactly where z is exactly 0).
   Vector latent(Workspace& ws, const PoseRef& pose) const;
   Vector latent(Workspace& ws, const PoseRef& pose, const PoseRef& target) const;
-  /// 1/2 |y|^2: a Lyapunov function, d/dt potential = -sigma y^T K y <= -2 sigma kappa() potential along the field.
+  /// 1/2 |y - y*|^2: a Lyapunov function, d/dt potential = -sigma (y - y*)^T K (y - y*) <= -2 sigma kappa()
+  /// potential along the field.
   double potential(Workspace& ws, const PoseRef& pose) const;
   double potential(Workspace& ws, const PoseRef& pose, const PoseRef& target) const;
   /// The public velocity (velocity_dim()).
@@ -125,12 +165,13 @@ class VectorField {
   Matrix flow_jacobian(Workspace& ws, const PoseRef& pose, const PoseRef& target) const;
 
   // --- in chart / normalised coordinates ----------------------------------------------------------------
-  /// z_dot = -D J_F(u)^-1 sigma K F(u), u = D^-1 z. Throws ShapeError / DomainError (non-finite z).
+  /// z_dot = -D J_F(u)^-1 sigma K (F(u) - F(0)), u = D^-1 z. Throws ShapeError / DomainError (non-finite z).
   Vector chart_velocity(Workspace& ws, const VectorRef& z) const;
   /// F(u), and J_F(u) into *jacobian when given.
   Vector flow(Workspace& ws, const VectorRef& u, Matrix* jacobian = nullptr) const;
-  /// F^-1(f): per Euler step (last first), the fixed point of u = u_next - dt h(u), a contraction of modulus
+  /// F^-1(f). Euler: per step (last first), the fixed point of u = u_next - dt h(u), a contraction of modulus
   /// <= gamma < 1, iterated until the update is <= tol max(1, |u|_inf) (at most max_iter times per step).
+  /// Spline: exact (per layer, last first: the bin, then a quadratic); tol and max_iter are not used.
   Vector inverse_flow(Workspace& ws, const VectorRef& f, double tol = 1e-15, int max_iter = 10000) const;
 
   // --- batch -----------------------------------------------------------------------------------------------

@@ -70,8 +70,10 @@ NAME = "s2-lasa"
 THETA_MAX = 0.55 * math.pi
 TARGET = (0.0, 0.0, 1.0)
 MODELS = ("ours", "affine", "rff")
+#: Also runnable (``models=``): our field with the Euler flow, the default before the spline flow.
+EXTRA_MODELS = ("euler_flow",)
 MODEL_LABELS = {"ours": "ours (bounded flow)", "affine": "affine coupling (ImitationFlow-style)",
-                "rff": "RFF coupling (Euclideanizing-Flows-style)"}
+                "rff": "RFF coupling (Euclideanizing-Flows-style)", "euler_flow": "ours, Euler flow"}
 
 #: The 22 shapes of the full run (see the module docstring for the choice).
 DEFAULT_SHAPES = ("Angle", "BendedLine", "CShape", "DoubleBendedLine", "JShape", "Khamesh", "LShape", "Leaf_1",
@@ -84,9 +86,17 @@ QUICK_SHAPES = ("BendedLine", "Leaf_2", "Sine")
 PLOT_SHAPES = 3          # plots for the first shapes of the run (seed 0)
 
 #: Training and evaluation settings; ``run(..., overrides={...})`` replaces any of them.
+#: ``flow``, ``spline_*``: ours (the Euler flow's ``flow_steps`` and ``lr`` are those the earlier results used);
+#: the spline settings and ``spline_lr`` were chosen on shapes outside the 22 (GShape, heee, JShape_2, PShape).
+#: ``theta_max``: how far from the target the farthest demonstration sample is placed (rad).
 QUICK = dict(iterations=400, batch_size=256, lr=2e-2, hidden=32, layers=2, flow_steps=10, blocks=4,
-             rff_blocks=6, features=64, lengthscale=0.3, starts=1000, horizon=60.0, audit_dt=0.02, tol=1e-2)
+             rff_blocks=6, features=64, lengthscale=0.3, starts=1000, horizon=60.0, audit_dt=0.02, tol=1e-2,
+             flow="spline", spline_layers=10, spline_bins=16, spline_log_slope=1.0, spline_lipschitz=5.0,
+             spline_lr=5e-3, theta_max=THETA_MAX)
 FULL = dict(QUICK, iterations=1500, starts=2000)
+
+#: StableVectorField's spline-flow arguments a settings dict may carry.
+SPLINE_KEYS = ("spline_layers", "spline_bins", "spline_log_slope", "spline_lipschitz")
 
 METRICS = ("mse", "area", "unstable_pct", "stuck_antipode_pct", "median_reach_seconds", "train_seconds",
            "final_train_mse", "kappa")
@@ -173,8 +183,11 @@ def _make_model(name, settings, seed, target):
 
     torch.manual_seed(seed)
     s = settings
-    if name == "ours":
-        m = StableVectorField("S2", target, hidden=s["hidden"], layers=s["layers"], steps=s["flow_steps"])
+    if name in ("ours", "euler_flow"):
+        flow = s.get("flow", "euler") if name == "ours" else "euler"
+        spline = {k: s[k] for k in SPLINE_KEYS if k in s} if flow == "spline" else {}
+        m = StableVectorField("S2", target, hidden=s["hidden"], layers=s["layers"], steps=s["flow_steps"],
+                              flow=flow, **spline)
     elif name == "affine":
         m = AffineCouplingField("S2", target, hidden=s["hidden"], layers=s["layers"], blocks=s["blocks"])
     elif name == "rff":
@@ -324,11 +337,13 @@ def _run_job(shape, model, seed, settings, out, plot):
     from ..train import fit
 
     t0 = time.perf_counter()
-    trajs, dts, scale = sphere_demos(shape)
+    trajs, dts, scale = sphere_demos(shape, settings["theta_max"])
     demos = demonstrations(trajs, dts)
     m = make_model(model, settings, seed)
     n_params = sum(p.numel() for p in m.parameters())
-    res = fit(m, demos, steps=settings["iterations"], batch_size=settings["batch_size"], lr=settings["lr"],
+    spline = model == "ours" and settings.get("flow", "euler") == "spline"
+    lr = settings["spline_lr"] if spline else settings["lr"]
+    res = fit(m, demos, steps=settings["iterations"], batch_size=settings["batch_size"], lr=lr,
               val_trajectories=[], seed=seed, progress=False)
     m.eval()
 
@@ -353,7 +368,7 @@ def _run_job(shape, model, seed, settings, out, plot):
     if out:
         os.makedirs(os.path.join(out, "models"), exist_ok=True)
         base = os.path.join(out, "models", f"{shape}-{model}-s{seed}")
-        if model == "ours":
+        if model in ("ours", "euler_flow"):
             m.export(base + ".safetensors")
         else:
             from .. import baselines
@@ -375,10 +390,10 @@ def code_fingerprint() -> str:
     """A hash of the sources that determine a job's numbers (a finished job is reused only if it matches)."""
     import hashlib
 
-    from .. import baselines, data, models, train
+    from .. import baselines, data, models, spline, train
 
     h = hashlib.sha256()
-    for path in (__file__, baselines.__file__, data.__file__, models.__file__, train.__file__):
+    for path in (__file__, baselines.__file__, data.__file__, models.__file__, spline.__file__, train.__file__):
         with open(path, "rb") as f:
             h.update(f.read())
     return h.hexdigest()[:16]
@@ -447,8 +462,8 @@ def run(out: str, quick: bool = False, shapes: Optional[Sequence[str]] = None, s
     if bad:
         raise ValueError(f"unknown LASA shape(s) {', '.join(bad)}; available: {', '.join(sorted(known))}")
     for m in models:
-        if m not in MODELS:
-            raise ValueError(f"unknown model {m!r}; expected one of {', '.join(MODELS)}")
+        if m not in MODELS + EXTRA_MODELS:
+            raise ValueError(f"unknown model {m!r}; expected one of {', '.join(MODELS + EXTRA_MODELS)}")
     os.makedirs(out, exist_ok=True)
     plot_shapes = set(shapes[:PLOT_SHAPES]) if plots else set()
     jobs = [dict(shape=s, model=m, seed=k, settings=settings, out=out, plot=(s in plot_shapes and k == 0))
@@ -479,7 +494,7 @@ def run(out: str, quick: bool = False, shapes: Optional[Sequence[str]] = None, s
     wall = time.perf_counter() - t0
     doc = {"experiment": NAME, "quick": bool(quick), "backend": backend, "shapes": shapes, "models": list(models),
            "seeds": int(seeds), "settings": settings,
-           "mapping": {"target": list(TARGET), "theta_max": THETA_MAX,
+           "mapping": {"target": list(TARGET), "theta_max": settings["theta_max"],
                        "map": "x = exp_target(c p), c = theta_max / max |p| over the shape's demos"},
            "metrics": {"mse": "rad^2, squared geodesic error at equal times, mean over samples and demos",
                        "area": "rad^2, area between demo and reproduction in the chart at the target, mean over demos",
@@ -523,7 +538,7 @@ def tables(doc: Dict[str, Any]) -> str:
 
 # -------------------------------------------------------------------------------------------------------------
 # plots
-_COLORS = {"ours": "tab:blue", "affine": "tab:orange", "rff": "tab:green"}
+_COLORS = {"ours": "tab:blue", "affine": "tab:orange", "rff": "tab:green", "euler_flow": "tab:purple"}
 
 
 def plot(out: str, plot_data: Dict[str, Dict[str, dict]]) -> List[str]:

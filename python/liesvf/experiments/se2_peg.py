@@ -647,11 +647,12 @@ def n_train(n_demos: int, percent: float) -> int:
     return max(1, int(round(n_demos * percent / 100.0)))
 
 
-def ours_field(target: np.ndarray):
-    """Our SE(2) field as the experiment configures it (untrained): 2 x 32 psi, the box BOUNDS, LATENT."""
+def ours_field(target: np.ndarray, flow: str = "spline"):
+    """Our SE(2) field as the experiment configures it (untrained): the library's flow (2 x 32 networks), the box
+    BOUNDS, LATENT."""
     from ..models import StableVectorField
 
-    return StableVectorField("SE2", target=target, bounds=BOUNDS, hidden=32, **LATENT)
+    return StableVectorField("SE2", target=target, bounds=BOUNDS, hidden=32, flow=flow, **LATENT)
 
 
 def run_job(model: str, seed: int, percent: float, n_demos: int, n_starts: int, train_steps: int, seconds: float,
@@ -669,7 +670,7 @@ def run_job(model: str, seed: int, percent: float, n_demos: int, n_starts: int, 
     if model == "prior":
         # ablation: ours without the demonstrations: gamma ~ 1e-17 makes the flow the identity, so the field is
         # the latent dynamics alone (kappa = v = 1), a hand-made field
-        m = ours_field(target)
+        m = ours_field(target, flow="euler")
         with torch.no_grad():
             m.gamma_logit.fill_(-40.0)
         info.update(train_seconds=0.0)

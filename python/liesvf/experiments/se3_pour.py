@@ -14,6 +14,15 @@ Models (all trained on the 63 pouring demonstrations, target = their mean end po
   pitch = +-pi/2 (gimbal lock).
 - ``inn``: our architecture with the bounded flow replaced by a vanilla INN (``liesvf.baselines.VanillaINNField``,
   NICE coupling layers, unbounded), trained by ``liesvf.train.fit`` like ours.
+- ``ours_euler``: ours with the earlier bounded flow (``flow="euler"``: Lipschitz-capped Euler steps).
+- ``mlp``: an unconstrained MLP pose -> twist (position + the 9 rotation entries, standardised; tanh 64-64), no
+  stability at all: the accuracy ceiling of any field of the pose (benchmarks/training_ceiling.py), trained on
+  the same split, loss and optimiser as ours.
+
+Imitation (every model): the held-out demonstrations (``train.default_validation_trajectories``) rolled out in
+task space from their first poses at the demonstrations' own dt (``liesvf.reproduction``): nearest-point path
+error and equal-time position / rotation errors; for ours also the straight-line prior (chart error decaying as
+``exp(-kappa t)`` with ours' kappa).
 
 The torch-only baselines run the *same* C++ VelocityController, stepped in lockstep for all starts at once so the
 torch model is evaluated once per control step for the whole batch (:func:`lockstep_simulate`; it reproduces
@@ -46,7 +55,7 @@ from ..demo import SUCCESS_POSITION, SUCCESS_ROTATION
 from ..pouring import (KUKA_BASE, KUKA_TIP, PAPER_HOME_POSTURE, PAPER_INITIAL_CONFIGURATIONS, pouring_task,
                        repo_urdf)
 
-MODELS = ("ours", "euler", "inn")
+MODELS = ("ours", "ours_euler", "euler", "inn", "mlp")
 START_SETS = ("close", "far", "random", "push", "target_change")
 #: Failure classes, in the order they are tested (see :func:`classify`).
 FAILURE_CLASSES = ("fault", "joint_limit", "singularity", "field_equilibrium", "field_discontinuity",
@@ -184,7 +193,8 @@ class EulerAngleField(nn.Module):
         super().__init__()
         from ..models import StableVectorField
 
-        self.core = StableVectorField("SE3", target=target, bounds=bounds, hidden=hidden, layers=layers, steps=steps)
+        self.core = StableVectorField("SE3", target=target, bounds=bounds, hidden=hidden, layers=layers, steps=steps,
+                                      flow="euler")
 
     @property
     def target(self) -> torch.Tensor:
@@ -242,6 +252,69 @@ def fit_euler(model: EulerAngleField, demos, steps: int, seed: int, batch_size: 
         zero = float((rv ** 2).mean())
     return {"seconds": time.perf_counter() - t0, "val_ratio": val_mse / zero,
             "rate_p99": float(rate[:, 3:].abs().max(-1).values.quantile(0.99))}
+
+
+class PoseMLP(nn.Module):
+    """Unconstrained twist ``[p_dot; omega]`` of the pose: standardised (position, 9 rotation entries) -> 64 tanh
+    -> 64 tanh -> 6. Not stable; the accuracy reference."""
+
+    def __init__(self, poses: np.ndarray, width: int = 64):
+        super().__init__()
+        f = self.features(torch.as_tensor(poses, dtype=torch.float64))
+        self.register_buffer("mean", f.mean(0))
+        self.register_buffer("std", f.std(0) + 1e-9)
+        self.net = nn.Sequential(nn.Linear(12, width), nn.Tanh(), nn.Linear(width, width), nn.Tanh(),
+                                 nn.Linear(width, 6))
+
+    @staticmethod
+    def features(X: torch.Tensor) -> torch.Tensor:
+        return torch.cat([X[..., :3, 3], X[..., :3, :3].reshape(*X.shape[:-2], 9)], -1)
+
+    def velocity(self, X: torch.Tensor, H: torch.Tensor = None) -> torch.Tensor:
+        return self.net((self.features(X.to(self.mean.dtype)) - self.mean) / self.std)
+
+
+def fit_mlp(model: PoseMLP, demos, steps: int, seed: int, batch_size: int = 256, lr: float = 5e-3) -> dict:
+    """Behavioural cloning of the pose MLP: liesvf.train.fit's split, loss, optimiser and schedule."""
+    from ..train import default_validation_trajectories, optimizer_and_schedule
+
+    val_ids = default_validation_trajectories(demos.num_trajectories)
+    val = np.isin(demos.trajectory_index, val_ids)
+    X = torch.as_tensor(demos.poses, dtype=torch.float64)
+    V = torch.as_tensor(demos.velocities, dtype=torch.float64)
+    xt, vt = X[~val], V[~val]
+    torch.manual_seed(seed)
+    gen = torch.Generator().manual_seed(seed)
+    model.double()
+    opt, sched = optimizer_and_schedule(model.parameters(), steps, lr)
+    t0 = time.perf_counter()
+    for _ in range(steps):
+        idx = torch.randint(len(xt), (min(batch_size, len(xt)),), generator=gen)
+        loss = ((model.velocity(xt[idx]) - vt[idx]) ** 2).mean()
+        opt.zero_grad(set_to_none=True)
+        loss.backward()
+        torch.nn.utils.clip_grad_norm_(model.parameters(), 10.0)
+        opt.step()
+        sched.step()
+    model.eval()
+    with torch.no_grad():
+        val_mse = float(((model.velocity(X[val]) - V[val]) ** 2).mean())
+    return {"seconds": time.perf_counter() - t0, "val_ratio": val_mse / float((V[val] ** 2).mean())}
+
+
+def held_out_reproduction(fn, task, kappa: Optional[float] = None) -> dict:
+    """The held-out demonstrations rolled out from their first poses (task space, the demos' dt): the model's
+    errors and, with ``kappa``, the straight-line prior's (``liesvf.reproduction``)."""
+    from ..reproduction import reproduce_demonstrations
+    from ..train import default_validation_trajectories
+
+    trajs = [task.demos.trajectories[i] for i in default_validation_trajectories(task.demos.num_trajectories)]
+    def velocity(X):
+        return fn(X, np.broadcast_to(task.target, X.shape).copy())
+
+    errs, _ = reproduce_demonstrations("SE3", {"model": velocity}, trajs, task.demos.dt,
+                                       prior_kappa=kappa, target=task.target)
+    return {name: vars(e) for name, e in errs.items()}
 
 
 # ----------------------------------------------------------------------------------------------------------------
@@ -474,24 +547,27 @@ def run_job(model: str, seed: int, train_steps: int, n_random: int, seconds: flo
     starts = start_sets(robot, task.target, n_random)
     diag_rows = max(2, int(round(0.25 * rate)))
     info = {"model": model, "seed": seed}
-    if model == "ours":
+    if model in ("ours", "ours_euler"):
         from ..models import StableVectorField
         from ..train import fit
 
-        m = StableVectorField("SE3", target=task.target, bounds=task.bounds, hidden=FIELD_HIDDEN)
+        flow = {"ours": "spline", "ours_euler": "euler"}[model]
+        m = StableVectorField("SE3", target=task.target, bounds=task.bounds, hidden=FIELD_HIDDEN, flow=flow)
         res = fit(m, task.demos, steps=train_steps, seed=seed, progress=False)
         info.update(train_seconds=res.seconds, val_ratio=res.final_val_ratio)
-        path = os.path.join(out, "models", f"ours_seed{seed}.safetensors")
+        path = os.path.join(out, "models", f"{model}_seed{seed}.safetensors")
         os.makedirs(os.path.dirname(path), exist_ok=True)
         m.export(path)
         field = VectorField.load(path)
         if audit_starts:
             from ..audit import audit
 
-            a = audit(field, starts=audit_starts, seconds=20.0, dt=0.05, seed=seed)
+            a = audit(field, starts=audit_starts, seconds=20.0, dt=1.0 / rate, seed=seed)
             info.update(audit_starts=a.starts, audit_failures=a.failures, audit_worst_position=a.worst_position_error,
-                        audit_worst_rotation=a.worst_rotation_error)
+                        audit_worst_rotation=a.worst_rotation_error, audit_dt=a.dt, audit_max_speed=a.max_speed,
+                        conditioning=field.conditioning)
         fn = vector_field_twist_fn(field)
+        info.update(reproduction=held_out_reproduction(fn, task, kappa=field.kappa))
         from ..control import simulate
 
         t0 = time.perf_counter()
@@ -521,8 +597,14 @@ def run_job(model: str, seed: int, train_steps: int, n_random: int, seconds: flo
             res = fit(m, task.demos, steps=train_steps, seed=seed, progress=False)
             info.update(train_seconds=res.seconds, val_ratio=res.final_val_ratio)
             fn = torch_twist_fn(chart_model_velocity(m))
+        elif model == "mlp":
+            m = PoseMLP(task.demos.poses)
+            r = fit_mlp(m, task.demos, steps=train_steps, seed=seed)
+            info.update(train_seconds=r["seconds"], val_ratio=r["val_ratio"])
+            fn = torch_twist_fn(lambda X, H: m.velocity(X, H))
         else:
             raise ValueError(f"unknown model {model!r}; expected one of {', '.join(MODELS)}")
+        info.update(reproduction=held_out_reproduction(fn, task))
         t0 = time.perf_counter()
         trajs = lockstep_simulate(robot, fn, task.target, starts, rate, seconds, diag_rows=diag_rows, **CONTROLLER)
         sim_seconds = time.perf_counter() - t0

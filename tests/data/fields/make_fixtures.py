@@ -31,7 +31,7 @@ torch.manual_seed(3)
 H = np.eye(4)
 H[:3, :3] = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
 H[:3, 3] = [0.4, -0.2, 0.3]
-model = StableVectorField("SE3", target=H, bounds=[0.5, 0.6, 0.7], hidden=8, layers=2, steps=5).double()
+model = StableVectorField("SE3", target=H, bounds=[0.5, 0.6, 0.7], hidden=8, layers=2, steps=5, flow="euler").double()
 with torch.no_grad():
     for layer in model.psi:
         layer.weight.normal_()
