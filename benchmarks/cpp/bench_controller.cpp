@@ -114,7 +114,7 @@ int main(int argc, char** argv) {
   }
   benchmark::RegisterBenchmark("Kuka/FkAndJacobian", fk_and_jacobian);
   benchmark::RegisterBenchmark("Kuka/Update/analytic", update_analytic);
-  for (const std::string n : {"se3_default", "se3_paper"}) {
+  for (const std::string n : {"se3_default", "se3_euler", "se3_paper"}) {
     benchmark::RegisterBenchmark(("Kuka/FieldTwist/" + n).c_str(), field_twist, n);
     benchmark::RegisterBenchmark(("Kuka/Update/" + n).c_str(), update_field, n);
   }

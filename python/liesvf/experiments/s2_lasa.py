@@ -21,8 +21,9 @@ point-to-point motion: excluded). Of the 26 we drop the 4 whose 7 demonstrations
 seven and the reproduction error measures the demonstrator, not the model. That leaves the 22 of
 :data:`DEFAULT_SHAPES`; any LASA shape can be given with ``shapes=``.
 
-Models (same chart, latent ``y_dot = -kappa y`` and exact pullback; only the flow differs):
-``ours`` = StableVectorField("S2") (bounded flow); ``affine`` = AffineCouplingField (RealNVP coupling,
+Models (same chart, latent ``y_dot = -kappa (y - y*)`` and exact pullback; only the flow differs):
+``ours`` = StableVectorField("S2") (the default spline coupling flow; ``flow`` and ``spline_*`` settings);
+``euler_flow`` (only when asked for, ``models=``) = StableVectorField("S2", flow="euler"), the previous default; ``affine`` = AffineCouplingField (RealNVP coupling,
 ImitationFlow-style); ``rff`` = RFFCouplingField (random-Fourier-feature coupling, Euclideanizing-Flows-style).
 All trained by ``liesvf.train.fit`` on all 7 demos (no validation split), float64, one job per
 shape x model x seed (``executor.run_jobs``).
@@ -72,7 +73,7 @@ TARGET = (0.0, 0.0, 1.0)
 MODELS = ("ours", "affine", "rff")
 #: Also runnable (``models=``): our field with the Euler flow, the default before the spline flow.
 EXTRA_MODELS = ("euler_flow",)
-MODEL_LABELS = {"ours": "ours (bounded flow)", "affine": "affine coupling (ImitationFlow-style)",
+MODEL_LABELS = {"ours": "ours (spline flow)", "affine": "affine coupling (ImitationFlow-style)",
                 "rff": "RFF coupling (Euclideanizing-Flows-style)", "euler_flow": "ours, Euler flow"}
 
 #: The 22 shapes of the full run (see the module docstring for the choice).
