@@ -85,6 +85,26 @@ def optimizer_and_schedule(parameters, steps: int, lr: float, weight_decay: floa
     return opt, sched
 
 
+def regress(predict, parameters, x: torch.Tensor, v: torch.Tensor, steps: int, seed: int, batch_size: int = 256,
+            lr: float = 5e-3, clip: float = 10.0) -> float:
+    """Minimise the mean of ``|predict(x_b) - v_b|^2`` over ``steps`` random batches (with replacement, from a
+    generator seeded with ``seed``) with :func:`optimizer_and_schedule` and gradient-norm clipping: the
+    behavioural-cloning loop of the experiments' baselines. ``x [N, ...]``, ``v [N, m]``. Returns the seconds."""
+    params = list(parameters)
+    gen = torch.Generator().manual_seed(seed)
+    opt, sched = optimizer_and_schedule(params, steps, lr)
+    t0 = time.perf_counter()
+    for _ in range(steps):
+        idx = torch.randint(len(x), (min(batch_size, len(x)),), generator=gen)
+        loss = ((predict(x[idx]) - v[idx]) ** 2).mean()
+        opt.zero_grad(set_to_none=True)
+        loss.backward()
+        torch.nn.utils.clip_grad_norm_(params, clip)
+        opt.step()
+        sched.step()
+    return time.perf_counter() - t0
+
+
 def fit(model: StableVectorField, demos: Demonstrations, *, steps: int = 3000, batch_size: int = 256,
         lr: float = 5e-3, weight_decay: float = 0.0, val_trajectories: Optional[Sequence[int]] = None,
         eval_every: int = 100, seed: int = 0, checkpoint_dir: Optional[str] = None, checkpoint_every: int = 200,

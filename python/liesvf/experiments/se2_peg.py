@@ -558,26 +558,16 @@ def fit_regression(model: nn.Module, x: np.ndarray, v: np.ndarray, steps: int, s
                    lr: float = 5e-3) -> dict:
     """MSE regression of ``model(x)`` on ``v`` with liesvf.train.fit's optimiser and schedule (AdamW, warm-up,
     cosine), all samples used for training."""
-    from ..train import optimizer_and_schedule
+    from ..train import regress
 
     torch.manual_seed(seed)
-    gen = torch.Generator().manual_seed(seed)
     xt, vt = torch.as_tensor(x, dtype=torch.float64), torch.as_tensor(v, dtype=torch.float64)
-    opt, sched = optimizer_and_schedule(model.parameters(), steps, lr)
-    t0 = time.perf_counter()
     model.train()
-    for _ in range(steps):
-        idx = torch.randint(len(xt), (min(batch_size, len(xt)),), generator=gen)
-        loss = ((model(xt[idx]) - vt[idx]) ** 2).mean()
-        opt.zero_grad(set_to_none=True)
-        loss.backward()
-        torch.nn.utils.clip_grad_norm_(model.parameters(), 10.0)
-        opt.step()
-        sched.step()
+    seconds = regress(model, model.parameters(), xt, vt, steps, seed, batch_size, lr)
     model.eval()
     with torch.no_grad():
         mse = float(((model(xt) - vt) ** 2).mean())
-    return {"seconds": time.perf_counter() - t0, "train_ratio": mse / float((vt ** 2).mean())}
+    return {"seconds": seconds, "train_ratio": mse / float((vt ** 2).mean())}
 
 
 # ----------------------------------------------------------------------------------------------------------------

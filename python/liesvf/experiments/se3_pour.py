@@ -225,32 +225,22 @@ def euler_training_data(demos, target: np.ndarray):
 
 def fit_euler(model: EulerAngleField, demos, steps: int, seed: int, batch_size: int = 256, lr: float = 5e-3) -> dict:
     """Behavioural cloning in Euler coordinates (MSE on e_dot), with liesvf.train.fit's optimiser and schedule."""
-    from ..train import default_validation_trajectories, optimizer_and_schedule
+    from ..train import default_validation_trajectories, regress
 
     e, rate, index = euler_training_data(demos, model.target.numpy())
     val_ids = torch.tensor(default_validation_trajectories(demos.num_trajectories))
     val = torch.isin(index, val_ids)
     core = model.core
     torch.manual_seed(seed)
-    gen = torch.Generator().manual_seed(seed)
-    opt, sched = optimizer_and_schedule(core.parameters(), steps, lr)
     et, rt = e[~val].to(core.dtype), rate[~val].to(core.dtype)
-    t0 = time.perf_counter()
     core.train()
-    for _ in range(steps):
-        idx = torch.randint(len(et), (min(batch_size, len(et)),), generator=gen)
-        loss = ((core.chart_velocity(et[idx]) - rt[idx]) ** 2).mean()
-        opt.zero_grad(set_to_none=True)
-        loss.backward()
-        torch.nn.utils.clip_grad_norm_(core.parameters(), 10.0)
-        opt.step()
-        sched.step()
+    seconds = regress(core.chart_velocity, core.parameters(), et, rt, steps, seed, batch_size, lr)
     core.eval()
     with torch.no_grad():
         ev, rv = e[val].to(core.dtype), rate[val].to(core.dtype)
         val_mse = float(((core.chart_velocity(ev) - rv) ** 2).mean())
         zero = float((rv ** 2).mean())
-    return {"seconds": time.perf_counter() - t0, "val_ratio": val_mse / zero,
+    return {"seconds": seconds, "val_ratio": val_mse / zero,
             "rate_p99": float(rate[:, 3:].abs().max(-1).values.quantile(0.99))}
 
 
@@ -276,30 +266,19 @@ class PoseMLP(nn.Module):
 
 def fit_mlp(model: PoseMLP, demos, steps: int, seed: int, batch_size: int = 256, lr: float = 5e-3) -> dict:
     """Behavioural cloning of the pose MLP: liesvf.train.fit's split, loss, optimiser and schedule."""
-    from ..train import default_validation_trajectories, optimizer_and_schedule
+    from ..train import default_validation_trajectories, regress
 
     val_ids = default_validation_trajectories(demos.num_trajectories)
     val = np.isin(demos.trajectory_index, val_ids)
     X = torch.as_tensor(demos.poses, dtype=torch.float64)
     V = torch.as_tensor(demos.velocities, dtype=torch.float64)
-    xt, vt = X[~val], V[~val]
     torch.manual_seed(seed)
-    gen = torch.Generator().manual_seed(seed)
     model.double()
-    opt, sched = optimizer_and_schedule(model.parameters(), steps, lr)
-    t0 = time.perf_counter()
-    for _ in range(steps):
-        idx = torch.randint(len(xt), (min(batch_size, len(xt)),), generator=gen)
-        loss = ((model.velocity(xt[idx]) - vt[idx]) ** 2).mean()
-        opt.zero_grad(set_to_none=True)
-        loss.backward()
-        torch.nn.utils.clip_grad_norm_(model.parameters(), 10.0)
-        opt.step()
-        sched.step()
+    seconds = regress(model.velocity, model.parameters(), X[~val], V[~val], steps, seed, batch_size, lr)
     model.eval()
     with torch.no_grad():
         val_mse = float(((model.velocity(X[val]) - V[val]) ** 2).mean())
-    return {"seconds": time.perf_counter() - t0, "val_ratio": val_mse / float((V[val] ** 2).mean())}
+    return {"seconds": seconds, "val_ratio": val_mse / float((V[val] ** 2).mean())}
 
 
 def held_out_reproduction(fn, task, kappa: Optional[float] = None) -> dict:
