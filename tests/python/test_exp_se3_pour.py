@@ -262,3 +262,10 @@ def test_quick_run(tmp_path):
     assert info["audit_starts"] == sp.SETTINGS["quick"]["audit_starts"]
     assert info["audit_failures"] == 0, info
     assert info["audit_worst_position"] < 1e-3 and info["audit_worst_rotation"] < 1e-3, info
+    assert info["audit_dt"] == 1.0 / sp.SETTINGS["quick"]["rate"] and 0 < info["audit_max_speed"] < math.inf
+    assert info["conditioning"]["slope_min"] > 0
+    # every model's held-out reproduction is measured (ours also against its straight-line prior)
+    for j in res["jobs"]:
+        rep = j["info"]["reproduction"]
+        assert all(math.isfinite(v) and v >= 0 for v in rep["model"].values()), j["info"]
+    assert set(info["reproduction"]) == {"model", "prior"}
