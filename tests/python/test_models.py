@@ -122,17 +122,20 @@ def test_every_euler_step_is_certified_invertible(group, seed, rng):
     assert float((back - u).abs().max()) < 1e-10
 
 
-@pytest.mark.parametrize("group", GROUPS)
-def test_flow_jacobian_matches_finite_differences(group, rng):
-    m = perturbed_model(group, 3, scale=3.0)
-    u = random_u(m, 50, rng) * 0.9
+def assert_flow_jacobian_matches_central_differences(m, u, eps=1e-6):
+    """J_F from ``m.flow`` against central differences of F, column by column (used for every flow)."""
     _, jac = m.flow(u)
-    eps = 1e-6
     for i in range(m.dim):
         e = torch.zeros(m.dim)
         e[i] = eps
         fd = (m.flow(u + e, False)[0] - m.flow(u - e, False)[0]) / (2 * eps)
         assert torch.allclose(fd, jac[:, :, i], atol=1e-7, rtol=1e-6)
+
+
+@pytest.mark.parametrize("group", GROUPS)
+def test_flow_jacobian_matches_finite_differences(group, rng):
+    m = perturbed_model(group, 3, scale=3.0)
+    assert_flow_jacobian_matches_central_differences(m, random_u(m, 50, rng) * 0.9)
 
 
 @pytest.mark.parametrize("group", GROUPS)

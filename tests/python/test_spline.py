@@ -11,7 +11,7 @@ from liesvf.audit import distance_to_target, integrate_step, random_poses
 from liesvf.groups import GROUPS
 from liesvf.models import StableVectorField
 from liesvf.spline import SplineCouplingFlow, spline_certificate
-from test_models import in_domain, random_target, random_u
+from test_models import assert_flow_jacobian_matches_central_differences, in_domain, random_target, random_u
 
 torch.set_default_dtype(torch.float64)
 
@@ -43,14 +43,7 @@ def boundary_u(model, n, rng):
 @pytest.mark.parametrize("group", GROUPS)
 def test_jacobian_matches_central_differences(group, rng):
     m = spline_model(group, 1)
-    u = random_u(m, 60, rng) * 0.95
-    _, jac = m.flow(u)
-    eps = 1e-6
-    for i in range(m.dim):
-        e = torch.zeros(m.dim)
-        e[i] = eps
-        fd = (m.flow(u + e, False)[0] - m.flow(u - e, False)[0]) / (2 * eps)
-        assert torch.allclose(fd, jac[:, :, i], atol=1e-7, rtol=1e-6)
+    assert_flow_jacobian_matches_central_differences(m, random_u(m, 60, rng) * 0.95)
 
 
 @pytest.mark.parametrize("group", GROUPS)
