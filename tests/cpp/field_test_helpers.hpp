@@ -187,6 +187,23 @@ struct Spec {
 };
 
 
+// The tensors every field file has besides its flow: chart_scale (bounds, then pi), kappa ([1], or [d] = kappa *
+// rates) and, when latent_speed > 0, latent_speed.
+inline void add_chart_and_latent_tensors(FieldFile& f, int d, const std::vector<double>& bounds, double kappa,
+                                         const std::vector<double>& rates, double latent_speed) {
+  std::vector<double> D(bounds);
+  D.resize(d, kPi);
+  f.tensors["chart_scale"] = f64({d}, D);
+  if (rates.empty()) {
+    f.tensors["kappa"] = f64({1}, {kappa});
+  } else {
+    std::vector<double> k(rates);
+    for (double& x : k) x *= kappa;
+    f.tensors["kappa"] = f64({d}, k);
+  }
+  if (latent_speed > 0) f.tensors["latent_speed"] = f64({1}, {latent_speed});
+}
+
 inline FieldFile make_field(Spec spec) {
   std::mt19937 gen(spec.seed);
   std::normal_distribution<double> n;
@@ -220,18 +237,8 @@ inline FieldFile make_field(Spec spec) {
   } else {
     f.tensors["target"] = f64({spec.target.rows(), spec.target.cols()}, row_major(spec.target));
   }
-  std::vector<double> D(spec.bounds);
-  D.resize(d, kPi);
-  f.tensors["chart_scale"] = f64({d}, D);
+  add_chart_and_latent_tensors(f, d, spec.bounds, spec.kappa, spec.rates, spec.latent_speed);
   f.tensors["psi_scale"] = f64({1}, {spec.gamma / (dt * L)});
-  if (spec.rates.empty()) {
-    f.tensors["kappa"] = f64({1}, {spec.kappa});
-  } else {
-    std::vector<double> k(spec.rates);
-    for (double& x : k) x *= spec.kappa;
-    f.tensors["kappa"] = f64({d}, k);
-  }
-  if (spec.latent_speed > 0) f.tensors["latent_speed"] = f64({1}, {spec.latent_speed});
 
   std::string hidden, bounds;
   for (std::size_t i = 0; i < spec.hidden.size(); ++i) hidden += (i ? "," : "") + std::to_string(spec.hidden[i]);

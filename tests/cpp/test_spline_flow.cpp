@@ -126,17 +126,7 @@ FieldFile make_spline_field(SplineSpec spec) {
   const std::vector<std::int64_t> target_shape =
       g == Group::S2 ? std::vector<std::int64_t>{3} : std::vector<std::int64_t>{target.rows(), target.cols()};
   f.tensors["target"] = f64(target_shape, row_major(target));
-  std::vector<double> D(bounds);
-  D.resize(d, kPi);
-  f.tensors["chart_scale"] = f64({d}, D);
-  if (spec.rates.empty()) {
-    f.tensors["kappa"] = f64({1}, {spec.kappa});
-  } else {
-    std::vector<double> k(spec.rates);
-    for (double& x : k) x *= spec.kappa;
-    f.tensors["kappa"] = f64({d}, k);
-  }
-  if (spec.latent_speed > 0) f.tensors["latent_speed"] = f64({1}, {spec.latent_speed});
+  add_chart_and_latent_tensors(f, d, bounds, spec.kappa, spec.rates, spec.latent_speed);
 
   std::string hidden, bounds_text;
   for (std::size_t i = 0; i < spec.hidden.size(); ++i) hidden += (i ? "," : "") + std::to_string(spec.hidden[i]);
