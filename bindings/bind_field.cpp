@@ -340,6 +340,13 @@ dimensions; velocities follow docs/conventions.md (SE3: [p_dot; omega_world], S2
           "K (d,): y_dot = -sigma(y) K y")
       .def_property_readonly("latent_speed", &VectorField::latent_speed,
                              "v of sigma(y) = (1 + |K y|^2 / v^2)^-1/2; inf when the field has no speed limit")
+      .def_property_readonly(
+          "speed_range",
+          [](const VectorField& f) -> py::object {
+            if (!f.has_speed_factor()) return py::none();
+            return py::make_tuple(f.speed_range()[0], f.speed_range()[1]);
+          },
+          "(s_min, s_max) of the learned speed factor s(y) (y_dot = -s(y) sigma(y) K y), or None without one")
       .def_property_readonly("psi_scale", &VectorField::psi_scale, "s (0 for the spline flow)")
       .def_property_readonly("gamma", &VectorField::gamma,
                              "dt psi_scale L_alpha: the certified bound on dt Lip(h) (0 for the spline flow)")

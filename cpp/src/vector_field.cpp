@@ -75,6 +75,11 @@ struct FieldModel {
   Vector kappa;        // latent rates K (d): y_dot = -sigma(y) K (y - y*)
   double kappa_min;    // min_i K_i: the slowest rate
   double latent_speed; // v of sigma(y) = (1 + |K (y - y*)|^2 / v^2)^-1/2; +inf: sigma = 1 (y_dot = -kappa y)
+  // speed factor s(w) = exp(mid + half tanh(n(w))), w = F(u) - F(0), n a tanh MLP d -> ... -> 1 (empty: s = 1)
+  std::vector<Eigen::MatrixXd> speed_W;  // speed.k.weight [out x in]
+  std::vector<Eigen::VectorXd> speed_b;  // speed.k.bias [out]
+  std::array<double, 2> speed_range{1.0, 1.0};
+  double speed_log_mid = 0, speed_log_half = 0;
   ConditioningBounds conditioning{};
   // Euler flow (zero / empty for spline files)
   std::vector<Eigen::MatrixXd> W;  // psi.i.weight [out x in]
@@ -380,6 +385,8 @@ struct detail::FieldKernels {
   // d act_k / d u (act_ is left empty). One matrix per layer so that one pass over W_k serves all d+1 columns.
   // A spline file's workspace is SplineKernels' (spline_flow.hpp).
   static void size_workspace(const FieldModel& m, Workspace& ws) {
+    ws.speed_act_.clear();
+    for (std::size_t k = 0; k + 1 < m.speed_W.size(); ++k) ws.speed_act_.emplace_back(Eigen::VectorXd::Zero(m.speed_W[k].rows()));
     if (m.flow == FlowType::Spline) return SplineKernels::size_workspace(m.spline, ws);
     ws.act_.clear();
     ws.jac_.clear();
@@ -387,11 +394,33 @@ struct detail::FieldKernels {
   }
 
   static bool fits(const FieldModel& m, const Workspace& ws) noexcept {
+    const std::size_t speed_hidden = m.speed_W.empty() ? 0 : m.speed_W.size() - 1;
+    if (ws.speed_act_.size() != speed_hidden) return false;
+    for (std::size_t k = 0; k < speed_hidden; ++k)
+      if (ws.speed_act_[k].size() != m.speed_W[k].rows()) return false;
     if (m.flow == FlowType::Spline) return SplineKernels::fits(m.spline, ws);
     if (!ws.act_.empty() || ws.jac_.size() != m.hidden.size()) return false;
     for (std::size_t k = 0; k < m.hidden.size(); ++k)
       if (ws.jac_[k].rows() != m.hidden[k] || ws.jac_[k].cols() != m.d + 1) return false;
     return true;
+  }
+
+  // s(w) = exp(mid + half tanh(n(w))) in speed_range, by the operations of liesvf.speed_factor.SpeedFactor;
+  // w = F(u) - F(0). 1 without a speed factor.
+  static double speed_factor(const FieldModel& m, Workspace& ws, const Vector& w) noexcept {
+    if (m.speed_W.empty()) return 1.0;
+    const std::size_t last = m.speed_W.size() - 1;
+    for (std::size_t k = 0; k < last; ++k) {
+      Eigen::VectorXd& a = ws.speed_act_[k];
+      if (k == 0)
+        a.noalias() = m.speed_W[0] * w;
+      else
+        a.noalias() = m.speed_W[k] * ws.speed_act_[k - 1];
+      a = (a + m.speed_b[k]).array().tanh().matrix();
+    }
+    const double n = (last == 0 ? m.speed_W[0].row(0).dot(w) : m.speed_W[last].row(0).dot(ws.speed_act_[last - 1])) +
+                     m.speed_b[last](0);
+    return std::exp(m.speed_log_mid + m.speed_log_half * std::tanh(n));
   }
 
   // Y = W X for C columns: W column-major [M x K], X [K x C] (leading dimension ldx), Y [M x C] (ldy).
@@ -605,20 +634,23 @@ struct detail::FieldKernels {
     Vector f;
     Matrix J;
     flow(m, ws, u, f, &J);
-    // y_dot = -sigma(y) K (y - y*) in latent units is -sigma K (F(u) - F(0)) in normalised ones (K, D diagonal)
-    Vector kf = m.kappa.cwiseProduct(f - m.f0);
+    // y_dot = -s(y) sigma(y) K (y - y*) in latent units is -s sigma K (F(u) - F(0)) in normalised ones (K, D
+    // diagonal)
+    const Vector w = f - m.f0;
+    Vector kf = m.kappa.cwiseProduct(w);
     if (std::isfinite(m.latent_speed)) {
       const double ky2 = kf.cwiseProduct(m.D).squaredNorm() / (m.latent_speed * m.latent_speed);
       kf *= 1.0 / std::sqrt(1.0 + ky2);
     }
+    if (!m.speed_W.empty()) kf *= speed_factor(m, ws, w);
     // At the equilibrium the velocity is exactly 0 whatever J_F (a valid spline file's slopes may underflow it).
     if ((kf.array() == 0.0).all()) {
       zd.setZero(m.d);
       return;
     }
     const Eigen::PartialPivLU<Matrix> lu(J);
-    const Vector w = lu.solve(kf);
-    zd = -m.D.cwiseProduct(w);
+    const Vector jw = lu.solve(kf);
+    zd = -m.D.cwiseProduct(jw);
   }
 
   static void velocity(const FieldModel& m, Workspace& ws, const PoseRef& x, const Frame& fr, Vector& v) noexcept {
@@ -695,6 +727,13 @@ struct detail::FieldKernels {
     std::set<std::string> expected = {"target", "chart_scale", "kappa"};
     const bool has_speed = st.contains("latent_speed");  // optional: absent = no saturation
     if (has_speed) expected.insert("latent_speed");
+    const bool has_speed_factor = st.contains("speed_range");  // optional: absent = s = 1
+    if (has_speed_factor) {
+      if (version < 3)
+        throw ModelError("field: a speed factor (tensor speed_range) needs format_version 3, the file says " +
+                         std::to_string(version));
+      add_speed_tensors(st, m.d, expected);
+    }
     if (m.flow == FlowType::Euler) {
       add_euler_tensors(m, expected);
       check_tensor_set(st, expected, "hidden = '" + meta(md, "hidden") + "' gives " +
@@ -748,6 +787,7 @@ struct detail::FieldKernels {
         throw ModelError("field: latent_speed must be positive and finite");
     }
 
+    if (has_speed_factor) read_speed_factor(m, st);
     if (m.flow == FlowType::Euler) {
       read_euler_weights(m, st, md);
     } else {
@@ -765,6 +805,56 @@ struct detail::FieldKernels {
     // F(0) by the kernel that evaluates F(u), so that the target's latent is exactly 0 (Euler: F(0) = 0 exactly).
     flow(m, ws, Vector::Zero(m.d), m.f0, nullptr);
     return mp;
+  }
+
+  // --- speed factor: speed_range [2] and speed.k.weight/bias, k = 0..n-1, a chain d -> H_0 -> ... -> 1
+  static constexpr int kMaxSpeedLayers = 16;
+
+  static int speed_layer_count(const SafeTensors& st) {
+    int n = 0;
+    while (n <= kMaxSpeedLayers && st.contains("speed." + std::to_string(n) + ".weight")) ++n;
+    if (n == 0) throw ModelError("field: speed_range is given but tensor 'speed.0.weight' is missing");
+    if (n > kMaxSpeedLayers)
+      throw ModelError("field: the speed factor has more than " + std::to_string(kMaxSpeedLayers) + " layers");
+    return n;
+  }
+
+  static void add_speed_tensors(const SafeTensors& st, int /*d*/, std::set<std::string>& names) {
+    names.insert("speed_range");
+    const int n = speed_layer_count(st);
+    for (int k = 0; k < n; ++k) {
+      names.insert("speed." + std::to_string(k) + ".weight");
+      names.insert("speed." + std::to_string(k) + ".bias");
+    }
+  }
+
+  static void read_speed_factor(FieldModel& m, const SafeTensors& st) {
+    const Tensor& r = tensor_with_shape(st, "speed_range", {2});
+    const double lo = r.data[0], hi = r.data[1];
+    if (!(lo > 0) || !(hi > lo) || !std::isfinite(hi))
+      throw ModelError("field: speed_range must be 0 < s_min < s_max < inf");
+    m.speed_range = {lo, hi};
+    m.speed_log_mid = 0.5 * (std::log(lo) + std::log(hi));
+    m.speed_log_half = 0.5 * (std::log(hi) - std::log(lo));
+    const int n = speed_layer_count(st);
+    int in = m.d;
+    for (int k = 0; k < n; ++k) {
+      const std::string p = "speed." + std::to_string(k);
+      const auto& shape = st.at(p + ".weight").shape;
+      const bool last = k == n - 1;
+      if (shape.size() != 2 || shape[1] != in || (last && shape[0] != 1) || shape[0] < 1 || shape[0] > 4096)
+        throw ModelError("field: tensor '" + p + ".weight' must be [" + (last ? std::string("1") : "H") + ", " +
+                         std::to_string(in) + "] (H in [1, 4096]): the speed factor maps the latent (" +
+                         std::to_string(m.d) + ") to one number");
+      const int out = static_cast<int>(shape[0]);
+      const Tensor& w = tensor_with_shape(st, p + ".weight", {out, in});
+      Eigen::MatrixXd W(out, in);
+      for (int i = 0; i < out; ++i)
+        for (int j = 0; j < in; ++j) W(i, j) = w.data[static_cast<std::size_t>(i) * in + j];
+      m.speed_W.push_back(std::move(W));
+      m.speed_b.push_back(vector_tensor(st, p + ".bias", out));
+      in = out;
+    }
   }
 
   // Metadata `flow`: absent or "euler" (every format_version), "spline" (format_version 2 on).
@@ -982,6 +1072,8 @@ const ConditioningBounds& VectorField::conditioning() const noexcept { return m_
 double VectorField::kappa() const noexcept { return m_->kappa_min; }
 const Vector& VectorField::latent_rates() const noexcept { return m_->kappa; }
 double VectorField::latent_speed() const noexcept { return m_->latent_speed; }
+bool VectorField::has_speed_factor() const noexcept { return !m_->speed_W.empty(); }
+const std::array<double, 2>& VectorField::speed_range() const noexcept { return m_->speed_range; }
 double VectorField::psi_scale() const noexcept { return m_->s; }
 double VectorField::gamma() const noexcept { return m_->gamma; }
 double VectorField::lipschitz_alpha() const noexcept { return m_->lipschitz_alpha; }

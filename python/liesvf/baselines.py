@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import math
 import os
-from typing import Dict, List, Optional, Tuple, Union
+from typing import Dict, List, Optional, Sequence, Tuple, Union
 
 import torch
 from torch import nn
@@ -151,7 +151,7 @@ class CouplingFlowField(StableVectorField):
             length scale ``lengthscale``, in normalised units u).
         clamp: bound on each affine layer's log-scale.
         final_scale: a learned diagonal scaling ``exp(log_scale)`` after the stack (NICE's last layer).
-        latent_rates, latent_speed: the latent dynamics, as StableVectorField.
+        latent_rates, latent_speed, speed_factor: the latent dynamics, as StableVectorField.
     """
 
     model_name = "coupling"
@@ -160,9 +160,10 @@ class CouplingFlowField(StableVectorField):
                  hidden: int = 32, layers: int = 2, blocks: int = 4, coupling: str = "affine",
                  conditioner: str = "mlp", features: int = 64, lengthscale: float = 0.3, clamp: float = 2.0,
                  final_scale: bool = False, latent_rates: Optional[ArrayLike] = None,
-                 latent_speed: Optional[float] = None):
+                 latent_speed: Optional[float] = None, speed_factor: Optional[Sequence[float]] = None):
         super().__init__(group, target=target, bounds=bounds, hidden=hidden, layers=layers, steps=1,
-                         latent_rates=latent_rates, latent_speed=latent_speed, flow="euler")
+                         latent_rates=latent_rates, latent_speed=latent_speed, speed_factor=speed_factor,
+                         flow="euler")
         # The bounded flow's parameters are not used: drop them so the optimiser and state_dict see only ours.
         del self.psi
         del self.gamma_logit
@@ -280,8 +281,9 @@ class VanillaINNField(CouplingFlowField):
 
 
 def _latent(unused: dict) -> dict:
-    """Take the latent-dynamics arguments (StableVectorField's latent_rates, latent_speed) out of ``unused``."""
-    return {k: unused.pop(k) for k in ("latent_rates", "latent_speed") if k in unused}
+    """Take the latent-dynamics arguments (StableVectorField's latent_rates, latent_speed, speed_factor) out of
+    ``unused``."""
+    return {k: unused.pop(k) for k in ("latent_rates", "latent_speed", "speed_factor") if k in unused}
 
 
 def _no_extra(unused: dict, allowed: Tuple[str, ...]) -> None:

@@ -71,6 +71,9 @@ def build_parser() -> argparse.ArgumentParser:
                         "the slowest axis of the target frame (default: all equal, the paper's y_dot = -kappa y)")
     t.add_argument("--latent-speed", type=_positive_float,
                    help="initial latent speed limit v (learned): y_dot = -sigma(y) K y (default: none)")
+    t.add_argument("--speed-factor", type=_floats, metavar="S_MIN,S_MAX",
+                   help="a learned speed factor s(y) in [S_MIN, S_MAX]: y_dot = -s(y) sigma(y) K y, the same paths "
+                        "with learned timing (default: none; docs/results.md measures when it helps)")
     t.add_argument("--iterations", type=_positive_int, default=3000, help="optimiser steps")
     t.add_argument("--batch-size", type=_positive_int, default=256)
     t.add_argument("--lr", type=_positive_float, default=5e-3)
@@ -152,7 +155,7 @@ def cmd_train(args) -> int:
                       spline_log_slope=args.spline_log_slope, spline_lipschitz=args.spline_lipschitz)
     model = StableVectorField(demos.group, target=target, bounds=bounds, hidden=args.hidden, layers=args.layers,
                               steps=args.steps, latent_rates=args.latent_rates, latent_speed=args.latent_speed,
-                              flow=args.flow, **spline)
+                              speed_factor=args.speed_factor, flow=args.flow, **spline)
     ckpt = args.checkpoint_dir or (os.path.splitext(args.out)[0] + ".ckpt")
     res = fit(model, demos, steps=args.iterations, batch_size=args.batch_size, lr=args.lr, seed=args.seed,
               checkpoint_dir=ckpt, resume=args.resume, progress=not args.no_progress)
@@ -180,8 +183,10 @@ def cmd_check(args) -> int:
 
     field = VectorField.load(args.model)
     extent = float(np.linalg.norm(field.chart_scale))
+    # a speed factor slows the latent decay to at most s_min kappa (and the cruise to s_min v)
+    s_min = field.speed_range[0] if field.speed_range is not None else 1.0
     seconds = (args.seconds if args.seconds is not None
-               else default_audit_seconds(field.kappa, args.tol, field.latent_speed, extent))
+               else default_audit_seconds(s_min * field.kappa, args.tol, s_min * field.latent_speed, extent))
     res = audit(field, starts=args.starts, seconds=seconds, dt=args.dt, tol=args.tol, seed=args.seed)
     c = field.conditioning
     print(f"{args.model}: {field.group}, {field.flow_type} flow; certified flow Jacobian: slope in "

@@ -21,11 +21,13 @@ from torch import nn
 from .groups import (GAMMA_MAX, LIPSCHITZ_ALPHA, POSE_SHAPE, POSITION_DIM, TANGENT_DIM, VELOCITY_DIM,
                      check_group)
 from .lie import torch as lt
+from .speed_factor import SpeedFactor
 from .spline import SplineCouplingFlow
 
 FORMAT_NAME = "liesvf-field"
 FORMAT_VERSION = 1          # Euler files (readable by every liesvf)
 FORMAT_VERSION_SPLINE = 2   # spline files (the flow-type entry and its tensors)
+FORMAT_VERSION_SPEED = 3    # files with a speed factor (speed_range, speed.*), either flow
 FLOWS = ("euler", "spline")
 
 ArrayLike = Union[np.ndarray, torch.Tensor, Sequence[float]]
@@ -94,6 +96,9 @@ class StableVectorField(nn.Module):
             learned ``v``) for ``y_dot = -sigma(y) K y``, ``sigma = (1 + |K y|^2 / v^2)^-1/2``: the latent speed
             saturates at ``v`` far from the target (demonstrations that cruise at a constant speed), unchanged near
             it. Either keeps ``1/2 |y|^2`` a Lyapunov function: its rate is ``-sigma y^T K y < 0``.
+        speed_factor: None (default) or ``(s_min, s_max)``: a learned smooth speed factor ``s(y)`` in that range
+            (``liesvf.speed_factor``), ``y_dot = -s(y) sigma(y) K (y - y*)``: the same latent paths and Lyapunov
+            function, learned timing (``hidden`` x ``layers`` is its MLP's size).
         flow: "spline" (default: one-coordinate spline coupling layers with certified slopes, ``liesvf.spline``;
             ``hidden`` x ``layers`` is each conditioner's size) or "euler" (K Euler steps of a Lipschitz-capped
             residual field, ``steps``; the earlier default, kept). ``y`` is measured from the latent equilibrium
@@ -108,6 +113,7 @@ class StableVectorField(nn.Module):
     def __init__(self, group: str, target: Optional[ArrayLike] = None, bounds: Optional[ArrayLike] = None,
                  hidden: int = 32, layers: int = 2, steps: int = 10,
                  latent_rates: Optional[ArrayLike] = None, latent_speed: Optional[float] = None,
+                 speed_factor: Optional[Sequence[float]] = None,
                  flow: str = "spline", spline_layers: Optional[int] = None, spline_bins: int = 16,
                  spline_log_slope: float = 1.0, spline_lipschitz: float = 5.0):
         super().__init__()
@@ -146,14 +152,14 @@ class StableVectorField(nn.Module):
             self.spline = SplineCouplingFlow(self.dim, self.npos, nl, bins=int(spline_bins), hidden=self.hidden,
                                              depth=self.layers, log_slope=float(spline_log_slope),
                                              lipschitz=float(spline_lipschitz))
-        self._init_latent_dynamics(latent_rates, latent_speed)
+        self._init_latent_dynamics(latent_rates, latent_speed, speed_factor)
         if flow == "spline" and self.dim - self.npos >= 2 and len(set(self._rates_list[self.npos:])) > 1:
             # -K (y - y*) keeps the rotation ball invariant only if K is a multiple of I on the ball's axes
             raise ValueError("the spline flow needs equal latent rates on the rotation axes "
                              f"({self._rates_list[self.npos:]})")
 
-    def _init_latent_dynamics(self, latent_rates, latent_speed) -> None:
-        """kappa (learned), the fixed relative rates r and the optional learned speed limit v."""
+    def _init_latent_dynamics(self, latent_rates, latent_speed, speed_factor=None) -> None:
+        """kappa (learned), the fixed relative rates r, the optional learned speed limit v and speed factor s."""
         self.log_kappa = nn.Parameter(torch.tensor(0.0))    # kappa = exp(.) > 0
         r = np.ones(self.dim) if latent_rates is None else np.asarray(latent_rates, dtype=np.float64).reshape(-1)
         if r.shape != (self.dim,) or not np.all(np.isfinite(r)) or np.any(r <= 0):
@@ -169,6 +175,8 @@ class StableVectorField(nn.Module):
                 raise ValueError(f"latent_speed must be positive and finite, got {latent_speed!r}")
             self.latent_speed_init = v
             self.log_latent_speed = nn.Parameter(torch.tensor(math.log(v)))
+        self.speed_factor = (None if speed_factor is None
+                             else SpeedFactor(self.dim, speed_factor, hidden=self.hidden, layers=self.layers))
 
     # ---------------------------------------------------------------------------------------------------
     # parameters derived from the raw ones
@@ -212,13 +220,15 @@ class StableVectorField(nn.Module):
         return torch.exp(self.log_latent_speed) if self.latent_speed_init is not None else None
 
     def latent_velocity_normalised(self, fu: torch.Tensor) -> torch.Tensor:
-        """``D^-1 y_dot = -sigma(y) K (F(u) - F(0))`` [B, d] at ``fu = F(u) - F(0)`` [B, d] (the latent
+        """``D^-1 y_dot = -s(y) sigma(y) K (F(u) - F(0))`` [B, d] at ``fu = F(u) - F(0)`` [B, d] (the latent
         displacement from the equilibrium, normalised: ``y - y* = D fu``; K, D diagonal)."""
         kf = self.latent_rates * fu
         v = self.latent_speed
         if v is not None:
             ky = kf * self.chart_scale
             kf = kf / torch.sqrt(1.0 + (ky * ky).sum(-1, keepdim=True) / (v * v))
+        if self.speed_factor is not None:
+            kf = kf * self.speed_factor(fu)
         return -kf
 
     def psi_scale(self) -> torch.Tensor:
@@ -379,6 +389,8 @@ class StableVectorField(nn.Module):
             out["latent_rates"] = list(self._rates_list)
         if self.latent_speed_init is not None:
             out["latent_speed"] = self.latent_speed_init
+        if self.speed_factor is not None:
+            out["speed_factor"] = list(self.speed_factor.speed_range)
         return out
 
     def export(self, path: Union[str, os.PathLike]) -> None:
@@ -414,6 +426,8 @@ class StableVectorField(nn.Module):
             tensors["kappa"] = (rates[:1] if model.isotropic else rates).clone().contiguous()
             if model.latent_speed is not None:
                 tensors["latent_speed"] = model.latent_speed.detach().reshape(1).clone()
+            if model.speed_factor is not None:
+                tensors.update(model.speed_factor.tensors())
             for name, t in tensors.items():
                 if not torch.isfinite(t).all():
                     raise ValueError(f"cannot export: tensor {name} is not finite")
@@ -436,6 +450,8 @@ class StableVectorField(nn.Module):
                 **{f"bound_{k}": repr(v) for k, v in cert.items()}}
             if self.dim == 1:
                 metadata["hidden"] = ""
+        if self.speed_factor is not None:   # older readers then say "upgrade" instead of "unexpected tensor"
+            metadata["format_version"] = str(FORMAT_VERSION_SPEED)
         atomic_write(path, lambda tmp: save_file(tensors, tmp, metadata=metadata))
 
 

@@ -204,6 +204,26 @@ inline void add_chart_and_latent_tensors(FieldFile& f, int d, const std::vector<
   if (latent_speed > 0) f.tensors["latent_speed"] = f64({1}, {latent_speed});
 }
 
+// Adds a speed factor s(w) = exp(mid + half tanh(n(w))) in [lo, hi]: tensors speed.k.weight/bias (a random tanh
+// MLP d -> hidden... -> 1, weights ~ scale N(0, 1)) and speed_range, and says format_version 3.
+inline void add_speed_factor(FieldFile& f, int d, const std::vector<int>& hidden, double lo, double hi,
+                             unsigned seed, double scale = 1.0) {
+  std::mt19937 gen(seed);
+  std::normal_distribution<double> n;
+  std::vector<int> sizes = {d};
+  sizes.insert(sizes.end(), hidden.begin(), hidden.end());
+  sizes.push_back(1);
+  for (std::size_t k = 0; k + 1 < sizes.size(); ++k) {
+    std::vector<double> w(static_cast<std::size_t>(sizes[k + 1]) * sizes[k]), b(sizes[k + 1]);
+    for (double& x : w) x = scale * n(gen);
+    for (double& x : b) x = scale * n(gen);
+    f.tensors["speed." + std::to_string(k) + ".weight"] = f64({sizes[k + 1], sizes[k]}, w);
+    f.tensors["speed." + std::to_string(k) + ".bias"] = f64({sizes[k + 1]}, b);
+  }
+  f.tensors["speed_range"] = f64({2}, {lo, hi});
+  f.meta["format_version"] = "3";
+}
+
 inline FieldFile make_field(Spec spec) {
   std::mt19937 gen(spec.seed);
   std::normal_distribution<double> n;

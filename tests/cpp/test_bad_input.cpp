@@ -247,7 +247,7 @@ TEST(BadWeightFile, EveryMetadataKeyMissingEmptyOrContradictory) {
       for (const char* v : {"nan", "inf", "-inf", "-1", "1e999", "0x10", "1 2"})
         expect_rejected<ModelError>(with(key, v), key + " = " + v);
     // A newer (or absurd) format version is refused by name.
-    for (const char* v : {"3", "10", "2147483648", "99999999999999999999"}) {
+    for (const char* v : {"4", "10", "2147483648", "99999999999999999999"}) {
       try {
         (void)VectorField::from_bytes(with("format_version", v));
         ADD_FAILURE() << "format_version " << v << " loaded";
@@ -304,8 +304,8 @@ TEST(BadWeightFile, EverySplineMetadataKeyMissingEmptyOrContradictory) {
                             "bound_slope_max", "bound_sigma_min"})
       for (const char* v : {"nan", "-inf", "-1", "1e999", "0x10", "1 2"})
         expect_rejected<ModelError>(with(key, v), std::string(key) + " = " + v);
-    // a spline file says format_version 2 (and nothing newer)
-    for (const char* v : {"1", "3"}) expect_rejected<ModelError>(with("format_version", v), v);
+    // a spline file says format_version 2 or 3 (and nothing newer)
+    for (const char* v : {"1", "4"}) expect_rejected<ModelError>(with("format_version", v), v);
     for (const char* other : kGroups)
       if (std::string(other) != g) expect_rejected<ModelError>(with("group", other), std::string("group ") + other);
     expect_rejected<ModelError>(with("flow", "euler"), "spline tensors as an Euler file");

@@ -48,6 +48,8 @@ struct SplineSpec {
   double kappa = 1.3;
   std::vector<double> rates;         // per-axis latent rates (kappa [d] = kappa * rates); empty: kappa [1]
   double latent_speed = 0;           // > 0: the latent_speed tensor
+  std::vector<int> speed_hidden;     // with speed_factor: the speed factor's hidden widths
+  bool speed_factor = false;         // a speed factor in [0.25, 3] (format_version 3)
   Eigen::MatrixXd target;            // default: a random one
   unsigned seed = 1;
 };
@@ -150,6 +152,7 @@ FieldFile make_spline_field(SplineSpec spec) {
             {"bound_sigma_min", num(c.sigma_min)},
             {"bound_sigma_max", num(c.sigma_max)},
             {"liesvf_version", "test"}};
+  if (spec.speed_factor) add_speed_factor(f, d, spec.speed_hidden, 0.25, 3.0, spec.seed + 31);
   return f;
 }
 
@@ -515,7 +518,10 @@ TEST(SplineFlow, EvaluationDoesNotAllocate) {
     spec.bins = 64;
     spec.rates.assign(tangent_dim(g), 2.0);
     spec.latent_speed = 0.5;
+    spec.speed_factor = true;
+    spec.speed_hidden = {200, 64};
     const VectorField f = spline_field(g, 21, spec);
+    ASSERT_TRUE(f.has_speed_factor());
     VectorField::Workspace ws(f);
     const Eigen::MatrixXd x = random_pose_of(f, gen, 0.9);
     std::mt19937 tgen(5);
@@ -696,7 +702,7 @@ TEST(SplineFlowFile, BadMetadata) {
     expect_load_error<ModelError>(f, "no flow entry");
   }
   expect_load_error<ModelError>(with("format_version", "1"), "spline as version 1", "format_version 2");
-  expect_load_error<ModelError>(with("format_version", "3"), "newer version", "newer");
+  expect_load_error<ModelError>(with("format_version", "4"), "newer version", "newer");
   expect_load_error<ModelError>(with("flow", "rational-quadratic"), "unknown flow", "flow");
   // the certificate's entries must be the recomputed ones
   for (const char* key : {"bound_slope_min", "bound_slope_max", "bound_det_min", "bound_det_max", "bound_sigma_min",
@@ -771,4 +777,83 @@ TEST(SplineFlowFile, RandomBitFlipsGiveTypedErrors) {
   const BitFlips r = random_bit_flips(good_spline(Group::S2).bytes(), 2000, 43);
   EXPECT_GT(r.rejected, 500);
   EXPECT_GT(r.loaded, 0);
+}
+
+// ---------------------------------------------------------------------------------------------------------------
+// the learned speed factor s(y): a positive scalar on the latent velocity, so the field is s times the field without
+// it (the same paths, the same Lyapunov function), s within speed_range everywhere
+TEST(SpeedFactor, ScalesTheVelocityWithinItsRange) {
+  std::mt19937 gen(41);
+  for (Group g : kGroups) {
+    SCOPED_TRACE(liesvf::group_name(g));
+    SplineSpec spec;
+    spec.group = g;
+    spec.seed = 43;
+    spec.latent_speed = 0.7;
+    const VectorField plain = VectorField::from_bytes(make_spline_field(spec).bytes());
+    spec.speed_factor = true;
+    spec.speed_hidden = {6, 5};
+    const VectorField fast = VectorField::from_bytes(make_spline_field(spec).bytes());
+    ASSERT_TRUE(fast.has_speed_factor());
+    EXPECT_FALSE(plain.has_speed_factor());
+    EXPECT_EQ(plain.speed_range()[0], 1.0);
+    EXPECT_EQ(fast.speed_range()[0], 0.25);
+    EXPECT_EQ(fast.speed_range()[1], 3.0);
+    VectorField::Workspace wp(plain), wf(fast);
+    double s_lo = kInf, s_hi = 0;
+    for (int i = 0; i < 200; ++i) {
+      const Eigen::MatrixXd x = random_pose_of(plain, gen, 0.95);
+      const Vector v = plain.velocity(wp, x), w = fast.velocity(wf, x);
+      if (v.norm() < 1e-9) continue;
+      const double s = w.dot(v) / v.squaredNorm();
+      EXPECT_LT((w - s * v).norm(), 1e-12 * std::max(1.0, w.norm())) << "not parallel";
+      EXPECT_GE(s, 0.25 * (1 - 1e-12));
+      EXPECT_LE(s, 3.0 * (1 + 1e-12));
+      s_lo = std::min(s_lo, s);
+      s_hi = std::max(s_hi, s);
+      EXPECT_EQ(plain.latent(wp, x), fast.latent(wf, x));  // the latent, hence the potential, is unchanged
+    }
+    EXPECT_GT(s_hi - s_lo, 0.05) << "the speed factor should vary over the domain";
+    EXPECT_EQ(fast.velocity(wf, fast.target()).norm(), 0.0);  // still exactly 0 at the target
+  }
+}
+
+TEST(SpeedFactorFile, BadTensorsAndVersion) {
+  SplineSpec spec;
+  spec.group = Group::SE3;
+  spec.speed_factor = true;
+  spec.speed_hidden = {4};
+  const FieldFile good = make_spline_field(spec);
+  ASSERT_NO_THROW(VectorField::from_bytes(good.bytes()));
+  auto set = [&](const std::string& name, RawTensor t) {
+    FieldFile f = good;
+    f.tensors[name] = std::move(t);
+    return f;
+  };
+  auto drop = [&](const std::string& name) {
+    FieldFile f = good;
+    f.tensors.erase(name);
+    return f;
+  };
+  for (const auto& r : std::vector<std::vector<double>>{{0, 1}, {-1, 2}, {2, 1}, {1, 1}, {0.5, kInf}})
+    expect_load_error<ModelError>(set("speed_range", f64({2}, r)), "bad speed_range", "speed_range");
+  expect_load_error<ModelError>(set("speed_range", f64({1}, {2})), "speed_range shape", "speed_range");
+  expect_load_error<ModelError>(drop("speed.0.weight"), "no layers", "speed.0");
+  expect_load_error<ModelError>(drop("speed.1.bias"), "missing bias", "speed.1.bias");
+  expect_load_error<ModelError>(drop("speed_range"), "tensors without a range", "unexpected");
+  expect_load_error<ModelError>(set("speed.2.bias", f64({1}, {0})), "extra bias", "unexpected");
+  // the chain d -> 4 -> 1
+  expect_load_error<ModelError>(set("speed.0.weight", f64({4, 5}, std::vector<double>(20, 0.1))), "input size",
+                                "speed.0.weight");
+  expect_load_error<ModelError>(set("speed.1.weight", f64({2, 4}, std::vector<double>(8, 0.1))), "output size",
+                                "speed.1.weight");
+  expect_load_error<ModelError>(set("speed.1.bias", f64({2}, {0, 0})), "bias size", "speed.1.bias");
+  for (double bad : {double(NAN), kInf}) {
+    FieldFile f = good;
+    f.tensors["speed.0.weight"].bytes.replace(8, 8, le_bytes_f64({bad}));
+    expect_load_error<ModelError>(f, "non-finite weight", "NaN or inf");
+  }
+  FieldFile old = good;
+  old.meta["format_version"] = "2";
+  expect_load_error<ModelError>(old, "speed factor in a version-2 file", "format_version 3");
 }

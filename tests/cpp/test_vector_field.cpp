@@ -652,7 +652,7 @@ TEST(VectorFieldFile, BadMetadata) {
     return f;
   };
   expect_load_error<ModelError>(with("format", "other"), "format", "liesvf-field");
-  expect_load_error<ModelError>(with("format_version", "3"), "newer version", "newer");
+  expect_load_error<ModelError>(with("format_version", "4"), "newer version", "newer");
   expect_load_error<ModelError>(with("format_version", "0"), "version 0");
   expect_load_error<ModelError>(with("format_version", "1.0"), "version not an integer");
   expect_load_error<ModelError>(with("group", "SE4"), "group");

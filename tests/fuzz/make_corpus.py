@@ -1,5 +1,5 @@
 """Regenerate the seed corpus of fuzz_safetensors: small valid field files from the torch exporter (per group an
-Euler file and a spline file, each under the fuzzer's -max_len of 4096 bytes) plus the reader fixture. Run from the
+Euler file and a spline file, two files with a speed factor, each under the fuzzer's -max_len of 4096 bytes) plus the reader fixture. Run from the
 repo root: PYTHONPATH=python .venv/bin/python tests/fuzz/make_corpus.py
 """
 import os
@@ -29,4 +29,13 @@ for group in ("SO2", "SO3", "SE2", "SE3", "S2"):
         for p in model.spline.parameters():
             p.normal_()
     model.export(os.path.join(OUT, f"field_spline_{group}.safetensors"))
+# Speed-factor files (format_version 3): an S2 spline field and an SO3 Euler field with a 2-unit speed MLP.
+torch.manual_seed(2)
+for group, flow in (("S2", "spline"), ("SO3", "euler")):
+    model = StableVectorField(group, hidden=2, layers=1, steps=2, flow=flow, spline_layers=2, spline_bins=3,
+                              speed_factor=(0.5, 2.0)).double()
+    with torch.no_grad():
+        for p in model.speed_factor.parameters():
+            p.normal_()
+    model.export(os.path.join(OUT, f"field_speed_{group}_{flow}.safetensors"))
 shutil.copy(os.path.join(HERE, "..", "data", "fields", "tiny.safetensors"), os.path.join(OUT, "tiny.safetensors"))

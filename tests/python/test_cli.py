@@ -59,6 +59,26 @@ def test_train_with_latent_rates_and_speed(tmp_path, capsys):
     assert not (tmp_path / "bad.safetensors").exists()
 
 
+def test_train_with_a_speed_factor(tmp_path, capsys):
+    """--speed-factor reaches the file (format_version 3, speed_range) and check passes on it; a bad range is a
+    one-line error and writes nothing."""
+    from liesvf.field import VectorField
+
+    data = tmp_path / "so3.npz"
+    write_so3_data(data)
+    out = tmp_path / "so3.safetensors"
+    assert main(["train", "--data", str(data), "--out", str(out), "--iterations", "30", "--hidden", "8",
+                 "--spline-layers", "4", "--speed-factor", "0.5,2", "--no-progress"]) == 0
+    field = VectorField.load(str(out))
+    assert field.speed_range == (0.5, 2.0) and field.metadata["format_version"] == "3"
+    assert main(["check", str(out), "--starts", "200", "--dt", "0.05"]) == 0
+    capsys.readouterr()
+    assert main(["train", "--data", str(data), "--out", str(tmp_path / "bad.safetensors"), "--iterations", "2",
+                 "--speed-factor", "2,1", "--no-progress"]) == 2
+    assert "speed_factor needs 0 < s_min < s_max" in capsys.readouterr().err
+    assert not (tmp_path / "bad.safetensors").exists()
+
+
 def test_train_flow_options_reach_the_file(tmp_path, capsys):
     """--flow spline (the default) and its --spline-* options reach the file; check reports the certificate and
     the largest speed met at the fixed step; --flow euler still writes an Euler file."""

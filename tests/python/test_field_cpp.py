@@ -261,7 +261,7 @@ def test_bad_files(tmp_path):
         with pytest.raises(liesvf.ModelError, match=match):
             liesvf.VectorField.load(p)
 
-    bad("version", match="newer", meta_format_version="3")
+    bad("version", match="newer", meta_format_version="4")
     bad("format", meta_format=None)
     bad("steps", meta_steps="5")
     bad("group", meta_group="SO3")

@@ -413,7 +413,7 @@ def test_valid_file_loads_and_the_mutation_checks_can_fail(exported):
     good, _ = exported
     assert _check_loads_or_value_error(good, _POSES)
     n, header, buf = _header(good)
-    header["__metadata__"]["format_version"] = "3"
+    header["__metadata__"]["format_version"] = "4"
     text = json.dumps(header).encode()
     with pytest.raises(ModelError, match="format_version"):
         liesvf.VectorField.from_bytes(struct.pack("<Q", len(text)) + text + buf)

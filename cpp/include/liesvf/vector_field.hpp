@@ -8,8 +8,9 @@
 //   z_dot = -D J_F(u)^-1 sigma K (F(u) - F(0))  --chart differential-->  public velocity (table "Poses, frames
 //   and velocities": SO3 omega_world, SE3 [p_dot; omega_world], S2 an ambient tangent 3-vector, ...),
 //
-// i.e. the latent dynamics y_dot = -sigma(y) K (y - y*): K = diag(latent_rates()) (kappa I in the paper),
-// sigma(y) = (1 + |K (y - y*)|^2 / v^2)^-1/2 a speed limit v (latent_speed(); sigma = 1 when the file has none).
+// i.e. the latent dynamics y_dot = -s(y) sigma(y) K (y - y*): K = diag(latent_rates()) (kappa I in the paper),
+// sigma(y) = (1 + |K (y - y*)|^2 / v^2)^-1/2 a speed limit v (latent_speed(); sigma = 1 when the file has none),
+// s(y) in speed_range() a learned speed factor (format_version 3, tensors speed.*; s = 1 when the file has none).
 //
 // F is one of two flows (flow_type()), both with J_F in closed form (no autograd):
 // - Euler (format_version 1): K Euler steps u <- u + dt h(u), h = alpha psi; F(0) = 0 exactly, so y* = 0.
@@ -30,6 +31,7 @@
 // as Eigen::Ref<const Eigen::MatrixXd>: a column-major matrix (Matrix4d, MatrixXd, Vector3d) binds without a
 // copy; a row-major one would be copied (and allocate).
 #include <Eigen/Core>
+#include <array>
 #include <cstddef>
 #include <cstdint>
 #include <map>
@@ -53,7 +55,7 @@ Group group_from_name(const std::string& name);
 constexpr double kFieldGammaMax = 0.9;
 /// The newest format_version this reader understands: Euler files are written as 1 (2 is also read), spline
 /// files must say 2.
-constexpr int kFieldFormatVersion = 2;
+constexpr int kFieldFormatVersion = 3;
 
 /// The flow F of a field (docs/conventions.md): K Euler steps of a Lipschitz-capped residual field ("The bounded
 /// flow and the field"), or one-coordinate spline coupling layers ("The spline coupling flow").
@@ -102,6 +104,8 @@ class VectorField {
     std::vector<Eigen::VectorXd> cond_act_;  // tanh activations of conditioner hidden layer k, [H_k]
     Eigen::VectorXd cond_grad_;              // the conditioner's reverse-mode gradient, [max(d - 1, H_k)]
     Eigen::MatrixXd bins_;                   // one layer's per-knot vectors, [(bins + 1) x columns]
+    // speed factor (empty without one)
+    std::vector<Eigen::VectorXd> speed_act_;  // tanh activations of the speed factor's hidden layer k, [H_k]
   };
 
   /// Reads and validates a field file. Throws IoError (unreadable), FormatError (not safetensors), ModelError
@@ -140,6 +144,10 @@ class VectorField {
   /// v of sigma(y) = (1 + |K (y - y*)|^2 / v^2)^-1/2 (the latent speed limit); +inf when the file has none
   /// (sigma = 1).
   double latent_speed() const noexcept;
+  /// Whether the latent dynamics carry a learned speed factor s(y) (y_dot = -s(y) sigma(y) K (y - y*)).
+  bool has_speed_factor() const noexcept;
+  /// [s_min, s_max], the certified range of s(y); {1, 1} without a speed factor.
+  const std::array<double, 2>& speed_range() const noexcept;
   double psi_scale() const noexcept;  ///< s (0 for spline files)
   double gamma() const noexcept;      ///< dt s L_alpha (the certified bound on dt Lip(h); 0 for spline files)
   double lipschitz_alpha() const noexcept;  ///< L_alpha (0 for spline files)

@@ -90,10 +90,11 @@ PLOT_SHAPES = 3          # plots for the first shapes of the run (seed 0)
 #: ``flow``, ``spline_*``: ours (the Euler flow's ``flow_steps`` and ``lr`` are those the earlier results used);
 #: the spline settings and ``spline_lr`` were chosen on shapes outside the 22 (GShape, heee, JShape_2, PShape).
 #: ``theta_max``: how far from the target the farthest demonstration sample is placed (rad).
+#: ``speed_factor``: ours' learned speed factor s(y) in ``[1 / speed_factor, speed_factor]``; 0: none.
 QUICK = dict(iterations=400, batch_size=256, lr=2e-2, hidden=32, layers=2, flow_steps=10, blocks=4,
              rff_blocks=6, features=64, lengthscale=0.3, starts=1000, horizon=60.0, audit_dt=0.02, tol=1e-2,
              flow="spline", spline_layers=10, spline_bins=16, spline_log_slope=1.0, spline_lipschitz=5.0,
-             spline_lr=5e-3, theta_max=THETA_MAX)
+             spline_lr=5e-3, theta_max=THETA_MAX, speed_factor=0.0)
 FULL = dict(QUICK, iterations=1500, starts=2000)
 
 #: StableVectorField's spline-flow arguments a settings dict may carry.
@@ -187,8 +188,9 @@ def _make_model(name, settings, seed, target):
     if name in ("ours", "euler_flow"):
         flow = s.get("flow", "euler") if name == "ours" else "euler"
         spline = {k: s[k] for k in SPLINE_KEYS if k in s} if flow == "spline" else {}
+        sf = float(s.get("speed_factor", 0.0))
         m = StableVectorField("S2", target, hidden=s["hidden"], layers=s["layers"], steps=s["flow_steps"],
-                              flow=flow, **spline)
+                              flow=flow, speed_factor=(1.0 / sf, sf) if sf > 0 else None, **spline)
     elif name == "affine":
         m = AffineCouplingField("S2", target, hidden=s["hidden"], layers=s["layers"], blocks=s["blocks"])
     elif name == "rff":
