@@ -190,3 +190,25 @@ def test_quick_run(tmp_path):
 
 
 QUICK_OURS_MIN_SUCCESS = 0.6   # measured 0.77 (23 of 30 starts)
+
+
+def test_validation_starts_are_disjoint_from_the_evaluation_starts_and_tune_picks_the_best(tmp_path):
+    """The hyper-parameter protocol: tune() runs only on the validation starts (their own seed, none of them an
+    evaluation start) and picks, per model, the candidate with the highest mean validation success."""
+    val, ev = E.validation_starts(50), E.evaluation_starts(100)
+    assert np.abs(val[:, None] - ev[None]).max(-1).min() > 1e-3
+    assert np.all(E.clearance(val) > E.APPROACH_MARGIN)
+    candidates = [E.LATENT_CANDIDATES[0], E.LATENT_CANDIDATES[-1]]
+    res = E.tune(str(tmp_path), models=("ours", "prior"), candidates=candidates, percentages=(10,), n_starts=4,
+                 train_steps=20, seconds=2.0, workers=1)
+    saved = json.loads((tmp_path / "tuning.json").read_text())
+    assert saved["choice"] == res["choice"] and saved["validation_seed"] == E.VALIDATION_SEED
+    for model in ("ours", "prior"):
+        rows = [r for r in res["table"] if r["model"] == model]
+        assert len(rows) == 2 and sum(r["chosen"] for r in rows) == 1
+        best = max(rows, key=lambda r: (r["mean"], -r["index"]))
+        assert best["chosen"]
+        assert res["choice"][model] == best["latent"]
+    assert "validation starts" in (tmp_path / "tuning.md").read_text()
+    with pytest.raises(ValueError, match="split"):
+        E.run_job("prior", 0, 10, 100, 2, 1, 1.0, 50.0, str(tmp_path), split="test")

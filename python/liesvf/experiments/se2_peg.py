@@ -31,9 +31,8 @@ demonstrations are cached (:func:`load_demonstrations`; a small cache ships in l
 run); a missing cache is planned only when asked (``plan=True``, logged), never silently.
 
 Models, each trained on the first ``p %`` of the demonstrations (p in PERCENTAGES):
-- ``ours``: StableVectorField("SE2") with the latent dynamics LATENT (the latent x axis, the hole's axis, 10 times
-  slower than y and the angle, so that every trajectory ends moving along the hole's axis; a learned latent speed
-  limit), exported to C++ and driven by the C++ VelocityController through the SE2FieldAdapter
+- ``ours``: StableVectorField("SE2") with the latent dynamics LATENT["ours"] (a slow latent x axis, the hole's axis,
+  so that every trajectory ends moving along the hole's axis; a learned latent speed limit), exported to C++ and driven by the C++ VelocityController through the SE2FieldAdapter
   (``VectorField.task_field()``; docs/conventions.md) inside ``control.simulate``. With the paper's isotropic
   ``y_dot = -kappa y`` the bounded flow could not bend the field enough (0 % success: the peg hit the pieces
   beside the hole; docs/results.md).
@@ -42,10 +41,13 @@ Models, each trained on the first ``p %`` of the demonstrations (p in PERCENTAGE
 - ``joint``: a stable field in joint space R^5 driven directly (q_dot = f(q), no controller): latent-linear
   ``y_dot = -kappa y`` with an invertible additive-coupling map ``y = D Phi(D^-1 (q - q_goal))``, pulled back
   exactly, ``q_dot = -kappa D J_Phi^-1 Phi`` (globally asymptotically stable at GOAL_Q in R^5).
-- ``inn``: our architecture (the same latent dynamics LATENT) with the bounded flow replaced by an unbounded NICE
+- ``inn``: our architecture (its latent dynamics LATENT["inn"]) with the bounded flow replaced by an unbounded NICE
   coupling flow (``liesvf.baselines.VanillaINNField``), through the controller like ``mlp``.
 - ``prior`` (ablation, no demonstrations): ours with the flow the identity (gamma ~ 0) and kappa = v = 1, i.e. the
-  latent dynamics alone, a hand-made field: what the demonstrations add to it.
+  latent dynamics alone (LATENT["prior"]), a hand-made field: what the demonstrations add to it.
+Hyper-parameters: each model's latent dynamics are chosen by :func:`tune` (``python -m liesvf.experiments.se2_peg
+tune``) from LATENT_CANDIDATES on VALIDATION_STARTS validation starts of their own seed (VALIDATION_SEED), with the
+100 shipped demonstrations; the evaluation starts are used for nothing but the results.
 Evaluation: ``n_starts`` random collision-free start configurations (drawn as the demonstrations' starts, more
 than APPROACH_MARGIN from the wall, another seed, the same for every model); the arm
 is simulated kinematically for ``seconds`` at ``rate`` Hz (SETTINGS); success = at the end the tool tip is within
@@ -60,6 +62,7 @@ import logging
 import math
 import os
 import time
+import zlib
 from typing import Dict, List, Optional, Sequence
 
 import numpy as np
@@ -91,11 +94,22 @@ SUCCESS_YAW = 0.1         # rad
 DEMO_DT = 0.02            # s between demonstration samples
 V_MAX, K_S = 1.0, 2.0     # rad/s, 1/s: the demonstrations' joint-space speed profile
 BOUNDS = (4.0, 2.5)       # m: the SE(2) fields' workspace box half-widths (target frame)
-#: The SE(2) fields' latent dynamics (StableVectorField's latent_rates / latent_speed, docs/conventions.md): the
-#: latent x axis (the hole's axis) 10 times slower than y and the angle, so every trajectory ends moving along the
-#: hole's axis; and a learned speed limit (initially 1), as the demonstrations cruise at a constant speed.
-LATENT = {"latent_rates": (1.0, 10.0, 10.0), "latent_speed": 1.0}
+#: The SE(2) fields' latent dynamics (StableVectorField's latent_rates / latent_speed, docs/conventions.md), per
+#: model that has them, each chosen by :func:`tune` on the validation starts (never the evaluation starts) from
+#: LATENT_CANDIDATES: slow latent x (the hole's axis) makes every trajectory end moving along the hole's axis; a
+#: learned speed limit matches the demonstrations' constant cruise. The choice and its table: docs/results.md.
+LATENT = {"ours": {"latent_rates": (1.0, 10.0, 10.0), "latent_speed": 1.0},
+          "inn": {"latent_rates": (1.0, 10.0, 10.0), "latent_speed": 1.0},
+          "prior": {"latent_rates": (1.0, 10.0, 10.0), "latent_speed": 1.0}}
+#: What :func:`tune` chooses from: the rate of y and the angle relative to x (1: the paper's isotropic rates),
+#: with or without the learned speed limit.
+LATENT_CANDIDATES = [{"latent_rates": (1.0, r, r), **({"latent_speed": 1.0} if v else {})}
+                     for r in (1.0, 3.0, 10.0, 30.0) for v in (False, True)]
+#: The tuning protocol: the 100 shipped demonstrations, these fractions, VALIDATION_STARTS starts of their own seed.
+TUNE_PERCENTAGES = (10, 100)
+VALIDATION_STARTS = 50
 START_SEED, DEMO_SEED = 2022, 7
+VALIDATION_SEED = 2023   # validation starts (tune), disjoint from the evaluation starts (START_SEED)
 #: Starts (demonstrations and evaluation) are drawn inside the joint limits shrunk by this fraction of each range
 #: on both sides (joint 1 within +-85 deg, the others within +-60 deg): from the full ranges a task-space
 #: controller often folds the arm into its joint limits (or would have to turn joint 1 the long way round), an
@@ -300,6 +314,12 @@ def evaluation_starts(n: int) -> np.ndarray:
     """The ``n`` evaluation starts: drawn as the demonstrations' starts (inside the shrunk limits, more than
     APPROACH_MARGIN from the wall), with their own seed."""
     return random_free_configurations(n, np.random.default_rng(START_SEED), margin=APPROACH_MARGIN)
+
+
+def validation_starts(n: int) -> np.ndarray:
+    """The ``n`` validation starts of :func:`tune`: drawn like the evaluation starts with another seed (so no
+    hyper-parameter is chosen on the starts the results are reported on)."""
+    return random_free_configurations(n, np.random.default_rng(VALIDATION_SEED), margin=APPROACH_MARGIN)
 
 
 def _resample(path: np.ndarray, step: float) -> np.ndarray:
@@ -637,30 +657,39 @@ def n_train(n_demos: int, percent: float) -> int:
     return max(1, int(round(n_demos * percent / 100.0)))
 
 
-def ours_field(target: np.ndarray, flow: str = "spline"):
+def ours_field(target: np.ndarray, flow: str = "spline", latent: Optional[dict] = None):
     """Our SE(2) field as the experiment configures it (untrained): the library's flow (2 x 32 networks), the box
-    BOUNDS, LATENT."""
+    BOUNDS, the latent dynamics ``latent`` (default LATENT["ours"])."""
     from ..models import StableVectorField
 
-    return StableVectorField("SE2", target=target, bounds=BOUNDS, hidden=32, flow=flow, **LATENT)
+    latent = LATENT["ours"] if latent is None else latent
+    return StableVectorField("SE2", target=target, bounds=BOUNDS, hidden=32, flow=flow, **latent)
 
 
 def run_job(model: str, seed: int, percent: float, n_demos: int, n_starts: int, train_steps: int, seconds: float,
-            rate: float, out: str, cache: Optional[str] = None, plot_every: int = 5) -> dict:
-    """Train ``model`` on ``percent`` % of the ``n_demos`` cached demonstrations, run every start."""
+            rate: float, out: str, cache: Optional[str] = None, plot_every: int = 5, split: str = "evaluation",
+            latent: Optional[dict] = None) -> dict:
+    """Train ``model`` on ``percent`` % of the ``n_demos`` cached demonstrations, run every start of ``split``
+    ("evaluation" or "validation"); ``latent``: the latent dynamics of ours / inn / prior (default LATENT's)."""
     torch.set_num_threads(1)
     torch.manual_seed(seed)
     data = load_demonstrations(n_demos, cache)
     k = n_train(n_demos, percent)
     q_trajs = data["q"][:k]
-    starts = evaluation_starts(n_starts)
+    if split not in ("evaluation", "validation"):
+        raise ValueError(f"split must be 'evaluation' or 'validation', got {split!r}")
+    starts = evaluation_starts(n_starts) if split == "evaluation" else validation_starts(n_starts)
+    if latent is None and model in LATENT:
+        latent = LATENT[model]
     target = goal_pose()
-    info = {"model": model, "seed": seed, "percent": percent, "demos": k}
+    info = {"model": model, "seed": seed, "percent": percent, "demos": k, "split": split}
+    if latent is not None:
+        info["latent"] = {k_: list(v) if isinstance(v, tuple) else v for k_, v in latent.items()}
     t0 = time.perf_counter()
     if model == "prior":
         # ablation: ours without the demonstrations: gamma ~ 1e-17 makes the flow the identity, so the field is
         # the latent dynamics alone (kappa = v = 1), a hand-made field
-        m = ours_field(target, flow="euler")
+        m = ours_field(target, flow="euler", latent=latent)
         with torch.no_grad():
             m.gamma_logit.fill_(-40.0)
         info.update(train_seconds=0.0)
@@ -669,11 +698,11 @@ def run_job(model: str, seed: int, percent: float, n_demos: int, n_starts: int, 
 
         demos = se2_demonstrations(q_trajs, data["dt"])
         if model == "ours":
-            m = ours_field(target)
+            m = ours_field(target, latent=latent)
         else:
             from ..baselines import VanillaINNField
 
-            m = VanillaINNField("SE2", target=target, bounds=BOUNDS, **LATENT)
+            m = VanillaINNField("SE2", target=target, bounds=BOUNDS, **latent)
         res = fit(m, demos, steps=train_steps, seed=seed, progress=False, val_trajectories=[])
         info.update(train_seconds=res.seconds, train_mse=float(np.mean(res.train_mse[-50:])))
     elif model == "mlp":
@@ -698,7 +727,8 @@ def run_job(model: str, seed: int, percent: float, n_demos: int, n_starts: int, 
         from ..control import simulate
         from ..field import VectorField
 
-        path = os.path.join(out, "models", f"{model}_p{percent:g}_seed{seed}.safetensors")
+        tag = "" if split == "evaluation" else f"_{split}_{zlib.crc32(repr(latent).encode()):08x}"
+        path = os.path.join(out, "models", f"{model}_p{percent:g}_seed{seed}{tag}.safetensors")
         os.makedirs(os.path.dirname(path), exist_ok=True)
         m.export(path)
         field = VectorField.load(path)
@@ -878,8 +908,68 @@ def run(out: str, quick: bool = False, shapes: Optional[List[str]] = None, seeds
     return results
 
 
+def tune(out: str, models: Sequence[str] = ("ours", "inn", "prior"), candidates: Sequence[dict] = None,
+         percentages: Sequence[float] = TUNE_PERCENTAGES, n_starts: int = VALIDATION_STARTS,
+         train_steps: int = SETTINGS["full"]["train_steps"], seconds: float = SETTINGS["full"]["seconds"],
+         backend: str = "local", workers: Optional[int] = None) -> dict:
+    """Choose each model's latent dynamics on the **validation** starts (:func:`validation_starts`): every candidate
+    of ``candidates`` (default LATENT_CANDIDATES) x ``percentages`` of the 100 shipped demonstrations; the choice
+    maximises the mean success over the percentages (ties: the earlier candidate). Writes ``out/tuning.json`` and
+    ``out/tuning.md``; returns ``{"choice": {model: latent}, "table": ...}``. (The prior has no data: one job per
+    candidate.)"""
+    from .common import write_json, write_text
+    from .executor import run_jobs
+
+    candidates = list(LATENT_CANDIDATES if candidates is None else candidates)
+    os.makedirs(out, exist_ok=True)
+    data = load_demonstrations(100)
+    base = dict(seed=0, n_demos=100, n_starts=int(n_starts), train_steps=int(train_steps), seconds=float(seconds),
+                rate=SETTINGS["full"]["rate"], out=out, cache=data["path"], split="validation")
+    jobs = [dict(base, model=m, percent=float(p), latent=c) for m in models for c in candidates
+            for p in (percentages if m != "prior" else percentages[-1:])]
+    t0 = time.perf_counter()
+    done = run_jobs(run_job, jobs, backend=backend, workers=workers)
+    success: Dict[str, List[List[float]]] = {m: [[] for _ in candidates] for m in models}
+    for job, res in zip(jobs, done):
+        ok = float(np.mean([r["success"] for r in res["records"]]))
+        success[job["model"]][candidates.index(job["latent"])].append(ok)
+    choice, rows = {}, []
+    for m in models:
+        means = [float(np.mean(v)) for v in success[m]]
+        best = int(np.argmax(means))
+        choice[m] = candidates[best]
+        for i, c in enumerate(candidates):
+            rows.append({"model": m, "latent": {k: list(v) if isinstance(v, tuple) else v for k, v in c.items()},
+                         "index": i, "success": success[m][i], "mean": means[i], "chosen": i == best})
+    wall = time.perf_counter() - t0
+
+    def label(c):
+        r = c.get("latent_rates", (1.0, 1.0, 1.0))
+        return f"rates (1, {r[1]:g}, {r[2]:g})" + (", speed limit" if "latent_speed" in c else "")
+
+    lines = [f"# SE(2) peg: latent dynamics chosen on {n_starts} validation starts (seed {VALIDATION_SEED})\n",
+             "| model | latent dynamics | " + " | ".join(f"{p:g} %" for p in percentages) + " | mean |",
+             "|---|---|" + "---|" * (len(percentages) + 1)]
+    for r in rows:
+        cells = [f"{100 * v:.0f} %" for v in r["success"]] + [""] * (len(percentages) - len(r["success"]))
+        mark = "**" if r["chosen"] else ""
+        lines.append(f"| {r['model']} | {mark}{label(candidates[r['index']])}{mark} | " + " | ".join(cells)
+                     + f" | {100 * r['mean']:.1f} % |")
+    lines.append(f"\n{len(jobs)} jobs, {wall:.0f} s wall; {train_steps} training steps, {seconds:g} s per start.")
+    text = "\n".join(lines) + "\n"
+    result = {"choice": {m: {k: list(v) if isinstance(v, tuple) else v for k, v in c.items()}
+                         for m, c in choice.items()},
+              "table": rows, "n_starts": int(n_starts), "validation_seed": VALIDATION_SEED,
+              "percentages": list(percentages), "train_steps": int(train_steps), "wall_seconds": wall}
+    write_json(os.path.join(out, "tuning.json"), result)
+    write_text(os.path.join(out, "tuning.md"), text)
+    print(text)
+    return result
+
+
 def main(argv: Optional[List[str]] = None) -> int:
-    """``python -m liesvf.experiments.se2_peg plan --n N --cache PATH``: the explicit planning step."""
+    """``python -m liesvf.experiments.se2_peg plan --n N --cache PATH``: the explicit planning step;
+    ``... tune --out DIR``: the validation-start choice of the latent dynamics (:func:`tune`)."""
     import argparse
 
     p = argparse.ArgumentParser(prog="python -m liesvf.experiments.se2_peg")
@@ -888,8 +978,15 @@ def main(argv: Optional[List[str]] = None) -> int:
     pl.add_argument("--n", type=int, default=1000)
     pl.add_argument("--cache", help="output .npz (default: see default_cache)")
     pl.add_argument("--seed", type=int, default=DEMO_SEED)
+    tu = sub.add_parser("tune", help="choose the latent dynamics on the validation starts")
+    tu.add_argument("--out", default="out/se2-peg-tune")
+    tu.add_argument("--starts", type=int, default=VALIDATION_STARTS)
+    tu.add_argument("--workers", type=int)
     args = p.parse_args(argv)
     logging.basicConfig(level=logging.WARNING, format="%(message)s")
+    if args.command == "tune":
+        tune(args.out, n_starts=args.starts, workers=args.workers)
+        return 0
     path = args.cache or default_cache(args.n)
     planned = plan_demonstrations(args.n, seed=args.seed)
     save_demonstrations(path, planned)
