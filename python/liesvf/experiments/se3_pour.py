@@ -15,6 +15,8 @@ Models (all trained on the 63 pouring demonstrations, target = their mean end po
 - ``inn``: our architecture with the bounded flow replaced by a vanilla INN (``liesvf.baselines.VanillaINNField``,
   NICE coupling layers, unbounded), trained by ``liesvf.train.fit`` like ours.
 - ``ours_euler``: ours with the earlier bounded flow (``flow="euler"``: Lipschitz-capped Euler steps).
+- ``ours_speed`` (only when asked, ``models=``): ours with a learned speed factor s(y) in SPEED_FACTOR
+  (``StableVectorField(speed_factor=...)``): the same paths, learned timing.
 - ``mlp``: an unconstrained MLP pose -> twist (position + the 9 rotation entries, standardised; tanh 64-64), no
   stability at all: the accuracy ceiling of any field of the pose (benchmarks/training_ceiling.py), trained on
   the same split, loss and optimiser as ours.
@@ -56,6 +58,8 @@ from ..pouring import (KUKA_BASE, KUKA_TIP, PAPER_HOME_POSTURE, PAPER_INITIAL_CO
                        repo_urdf)
 
 MODELS = ("ours", "ours_euler", "euler", "inn", "mlp")
+EXTRA_MODELS = ("ours_speed",)
+SPEED_FACTOR = (1.0 / 3.0, 3.0)             # ours_speed's range of s(y)
 START_SETS = ("close", "far", "random", "push", "target_change")
 #: Failure classes, in the order they are tested (see :func:`classify`).
 FAILURE_CLASSES = ("fault", "joint_limit", "singularity", "field_equilibrium", "field_discontinuity",
@@ -526,12 +530,13 @@ def run_job(model: str, seed: int, train_steps: int, n_random: int, seconds: flo
     starts = start_sets(robot, task.target, n_random)
     diag_rows = max(2, int(round(0.25 * rate)))
     info = {"model": model, "seed": seed}
-    if model in ("ours", "ours_euler"):
+    if model in ("ours", "ours_euler", "ours_speed"):
         from ..models import StableVectorField
         from ..train import fit
 
-        flow = {"ours": "spline", "ours_euler": "euler"}[model]
-        m = StableVectorField("SE3", target=task.target, bounds=task.bounds, hidden=FIELD_HIDDEN, flow=flow)
+        flow = "euler" if model == "ours_euler" else "spline"
+        m = StableVectorField("SE3", target=task.target, bounds=task.bounds, hidden=FIELD_HIDDEN, flow=flow,
+                              speed_factor=SPEED_FACTOR if model == "ours_speed" else None)
         res = fit(m, task.demos, steps=train_steps, seed=seed, progress=False)
         info.update(train_seconds=res.seconds, val_ratio=res.final_val_ratio)
         path = os.path.join(out, "models", f"{model}_seed{seed}.safetensors")
@@ -753,7 +758,7 @@ def run(out: str, quick: bool = False, shapes: Optional[List[str]] = None, seeds
     from .common import check_run_arguments, environment, write_json, write_text
     from .executor import run_jobs
 
-    check_run_arguments("se3-pour", shapes, seeds, models, MODELS)
+    check_run_arguments("se3-pour", shapes, seeds, models, MODELS + EXTRA_MODELS)
     cfg = dict(SETTINGS["quick" if quick else "full"], **(settings or {}))
     os.makedirs(out, exist_ok=True)
     t0 = time.perf_counter()
