@@ -206,7 +206,7 @@ def test_validation_starts_are_disjoint_from_the_evaluation_starts_and_tune_pick
     for model in ("ours", "prior"):
         rows = [r for r in res["table"] if r["model"] == model]
         assert len(rows) == 2 and sum(r["chosen"] for r in rows) == 1
-        best = max(rows, key=lambda r: (r["mean"], -r["index"]))
+        best = max(rows, key=lambda r: (round(r["mean"], 9), -r["index"]))
         assert best["chosen"]
         assert res["choice"][model] == best["latent"]
     assert "validation starts" in (tmp_path / "tuning.md").read_text()

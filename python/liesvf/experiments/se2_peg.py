@@ -936,7 +936,7 @@ def tune(out: str, models: Sequence[str] = ("ours", "inn", "prior"), candidates:
     choice, rows = {}, []
     for m in models:
         means = [float(np.mean(v)) for v in success[m]]
-        best = int(np.argmax(means))
+        best = max(range(len(candidates)), key=lambda i: (round(means[i], 9), -i))   # ties: the earlier one
         choice[m] = candidates[best]
         for i, c in enumerate(candidates):
             rows.append({"model": m, "latent": {k: list(v) if isinstance(v, tuple) else v for k, v in c.items()},
@@ -950,8 +950,9 @@ def tune(out: str, models: Sequence[str] = ("ours", "inn", "prior"), candidates:
     lines = [f"# SE(2) peg: latent dynamics chosen on {n_starts} validation starts (seed {VALIDATION_SEED})\n",
              "| model | latent dynamics | " + " | ".join(f"{p:g} %" for p in percentages) + " | mean |",
              "|---|---|" + "---|" * (len(percentages) + 1)]
-    for r in rows:
-        cells = [f"{100 * v:.0f} %" for v in r["success"]] + [""] * (len(percentages) - len(r["success"]))
+    for r in rows:   # the prior has no data: its one value stands for every column
+        vals = r["success"] if len(r["success"]) == len(percentages) else r["success"] * len(percentages)
+        cells = [f"{100 * v:.0f} %" for v in vals]
         mark = "**" if r["chosen"] else ""
         lines.append(f"| {r['model']} | {mark}{label(candidates[r['index']])}{mark} | " + " | ".join(cells)
                      + f" | {100 * r['mean']:.1f} % |")
