@@ -224,6 +224,16 @@ inline void add_speed_factor(FieldFile& f, int d, const std::vector<int>& hidden
   f.meta["format_version"] = "3";
 }
 
+// The file with tensor `name` replaced (or added) / removed: the bad-file tests' mutations.
+inline FieldFile with_tensor(FieldFile f, const std::string& name, RawTensor t) {
+  f.tensors[name] = std::move(t);
+  return f;
+}
+inline FieldFile without_tensor(FieldFile f, const std::string& name) {
+  f.tensors.erase(name);
+  return f;
+}
+
 inline FieldFile make_field(Spec spec) {
   std::mt19937 gen(spec.seed);
   std::normal_distribution<double> n;

@@ -609,16 +609,8 @@ FieldFile good_spline(Group g = Group::SE3) {
 TEST(SplineFlowFile, BadTensors) {
   const FieldFile good = good_spline();
   ASSERT_NO_THROW(VectorField::from_bytes(good.bytes()));
-  auto set = [&](const std::string& name, RawTensor t) {
-    FieldFile f = good;
-    f.tensors[name] = std::move(t);
-    return f;
-  };
-  auto drop = [&](const std::string& name) {
-    FieldFile f = good;
-    f.tensors.erase(name);
-    return f;
-  };
+  auto set = [&](const std::string& name, liesvf_test::RawTensor t) { return with_tensor(good, name, std::move(t)); };
+  auto drop = [&](const std::string& name) { return without_tensor(good, name); };
   // 12 layers (2 d), one hidden layer of 4: cond.0 [4 x 5], cond.1 [4 x 4]
   for (const char* name : {"flow.0.cond.0.weight", "flow.0.cond.0.bias", "flow.11.cond.1.weight",
                            "flow.11.cond.1.bias", "target", "chart_scale", "kappa"})
@@ -825,16 +817,8 @@ TEST(SpeedFactorFile, BadTensorsAndVersion) {
   spec.speed_hidden = {4};
   const FieldFile good = make_spline_field(spec);
   ASSERT_NO_THROW(VectorField::from_bytes(good.bytes()));
-  auto set = [&](const std::string& name, RawTensor t) {
-    FieldFile f = good;
-    f.tensors[name] = std::move(t);
-    return f;
-  };
-  auto drop = [&](const std::string& name) {
-    FieldFile f = good;
-    f.tensors.erase(name);
-    return f;
-  };
+  auto set = [&](const std::string& name, liesvf_test::RawTensor t) { return with_tensor(good, name, std::move(t)); };
+  auto drop = [&](const std::string& name) { return without_tensor(good, name); };
   for (const auto& r : std::vector<std::vector<double>>{{0, 1}, {-1, 2}, {2, 1}, {1, 1}, {0.5, kInf}})
     expect_load_error<ModelError>(set("speed_range", f64({2}, r)), "bad speed_range", "speed_range");
   expect_load_error<ModelError>(set("speed_range", f64({1}, {2})), "speed_range shape", "speed_range");

@@ -678,16 +678,8 @@ TEST(VectorFieldFile, BadMetadata) {
 
 TEST(VectorFieldFile, BadTensors) {
   const FieldFile good = good_file();
-  auto set = [&](const std::string& name, liesvf_test::RawTensor t) {
-    FieldFile f = good;
-    f.tensors[name] = std::move(t);
-    return f;
-  };
-  auto drop = [&](const std::string& name) {
-    FieldFile f = good;
-    f.tensors.erase(name);
-    return f;
-  };
+  auto set = [&](const std::string& name, liesvf_test::RawTensor t) { return with_tensor(good, name, std::move(t)); };
+  auto drop = [&](const std::string& name) { return without_tensor(good, name); };
   for (const char* name : {"psi.0.weight", "psi.0.bias", "psi.1.weight", "psi.1.bias", "target", "chart_scale",
                            "psi_scale", "kappa"})
     expect_load_error<ModelError>(drop(name), std::string("missing tensor ") + name, name);
