@@ -200,12 +200,12 @@ def test_validation_starts_are_disjoint_from_the_evaluation_starts_and_tune_pick
     assert np.all(E.clearance(val) > E.APPROACH_MARGIN)
     candidates = [E.LATENT_CANDIDATES[0], E.LATENT_CANDIDATES[-1]]
     res = E.tune(str(tmp_path), models=("ours", "prior"), candidates=candidates, percentages=(10,), n_starts=4,
-                 train_steps=20, seconds=2.0, workers=1)
+                 train_steps=20, seconds=2.0, workers=1, flows=("spline", "euler"))
     saved = json.loads((tmp_path / "tuning.json").read_text())
     assert saved["choice"] == res["choice"] and saved["validation_seed"] == E.VALIDATION_SEED
     for model in ("ours", "prior"):
         rows = [r for r in res["table"] if r["model"] == model]
-        assert len(rows) == 2 and sum(r["chosen"] for r in rows) == 1
+        assert len(rows) == (4 if model == "ours" else 2) and sum(r["chosen"] for r in rows) == 1
         best = max(rows, key=lambda r: (round(r["mean"], 9), -r["index"]))
         assert best["chosen"]
         assert res["choice"][model] == best["latent"]

@@ -101,6 +101,8 @@ BOUNDS = (4.0, 2.5)       # m: the SE(2) fields' workspace box half-widths (targ
 LATENT = {"ours": {"latent_rates": (1.0, 10.0, 10.0), "latent_speed": 1.0},
           "inn": {"latent_rates": (1.0, 10.0, 10.0), "latent_speed": 1.0},
           "prior": {"latent_rates": (1.0, 10.0, 10.0), "latent_speed": 1.0}}
+#: Ours' flow family, chosen by :func:`tune` with its latent dynamics (docs/results.md).
+OURS_FLOW = "spline"
 #: What :func:`tune` chooses from: the rate of y and the angle relative to x (1: the paper's isotropic rates),
 #: with or without the learned speed limit.
 LATENT_CANDIDATES = [{"latent_rates": (1.0, r, r), **({"latent_speed": 1.0} if v else {})}
@@ -657,11 +659,12 @@ def n_train(n_demos: int, percent: float) -> int:
     return max(1, int(round(n_demos * percent / 100.0)))
 
 
-def ours_field(target: np.ndarray, flow: str = "spline", latent: Optional[dict] = None):
-    """Our SE(2) field as the experiment configures it (untrained): the library's flow (2 x 32 networks), the box
-    BOUNDS, the latent dynamics ``latent`` (default LATENT["ours"])."""
+def ours_field(target: np.ndarray, flow: Optional[str] = None, latent: Optional[dict] = None):
+    """Our SE(2) field as the experiment configures it (untrained): the flow family ``flow`` (default OURS_FLOW;
+    2 x 32 networks), the box BOUNDS, the latent dynamics ``latent`` (default LATENT["ours"])."""
     from ..models import StableVectorField
 
+    flow = OURS_FLOW if flow is None else flow
     latent = LATENT["ours"] if latent is None else latent
     return StableVectorField("SE2", target=target, bounds=BOUNDS, hidden=32, flow=flow, **latent)
 
@@ -698,7 +701,8 @@ def run_job(model: str, seed: int, percent: float, n_demos: int, n_starts: int, 
 
         demos = se2_demonstrations(q_trajs, data["dt"])
         if model == "ours":
-            m = ours_field(target, latent=latent)
+            spec = dict(latent)
+            m = ours_field(target, flow=spec.pop("flow", OURS_FLOW), latent=spec)
         else:
             from ..baselines import VanillaINNField
 
@@ -911,41 +915,44 @@ def run(out: str, quick: bool = False, shapes: Optional[List[str]] = None, seeds
 def tune(out: str, models: Sequence[str] = ("ours", "inn", "prior"), candidates: Sequence[dict] = None,
          percentages: Sequence[float] = TUNE_PERCENTAGES, n_starts: int = VALIDATION_STARTS,
          train_steps: int = SETTINGS["full"]["train_steps"], seconds: float = SETTINGS["full"]["seconds"],
-         backend: str = "local", workers: Optional[int] = None) -> dict:
-    """Choose each model's latent dynamics on the **validation** starts (:func:`validation_starts`): every candidate
-    of ``candidates`` (default LATENT_CANDIDATES) x ``percentages`` of the 100 shipped demonstrations; the choice
-    maximises the mean success over the percentages (ties: the earlier candidate). Writes ``out/tuning.json`` and
-    ``out/tuning.md``; returns ``{"choice": {model: latent}, "table": ...}``. (The prior has no data: one job per
-    candidate.)"""
+         backend: str = "local", workers: Optional[int] = None, flows: Sequence[str] = ("spline", "euler")) -> dict:
+    """Choose each model's latent dynamics (and ours' flow family, from ``flows``) on the **validation** starts
+    (:func:`validation_starts`): every candidate of ``candidates`` (default LATENT_CANDIDATES; for ours x ``flows``)
+    x ``percentages`` of the 100 shipped demonstrations; the choice maximises the mean success over the percentages
+    (ties: the earlier candidate). Writes ``out/tuning.json`` and ``out/tuning.md``; returns
+    ``{"choice": {model: candidate}, "table": ...}``. (The prior has no data: one job per candidate.)"""
     from .common import write_json, write_text
     from .executor import run_jobs
 
     candidates = list(LATENT_CANDIDATES if candidates is None else candidates)
+    per_model = {m: ([dict(c, flow=f) for f in flows for c in candidates] if m == "ours" else candidates)
+                 for m in models}
     os.makedirs(out, exist_ok=True)
     data = load_demonstrations(100)
     base = dict(seed=0, n_demos=100, n_starts=int(n_starts), train_steps=int(train_steps), seconds=float(seconds),
                 rate=SETTINGS["full"]["rate"], out=out, cache=data["path"], split="validation")
-    jobs = [dict(base, model=m, percent=float(p), latent=c) for m in models for c in candidates
+    jobs = [dict(base, model=m, percent=float(p), latent=c) for m in models for c in per_model[m]
             for p in (percentages if m != "prior" else percentages[-1:])]
     t0 = time.perf_counter()
     done = run_jobs(run_job, jobs, backend=backend, workers=workers)
-    success: Dict[str, List[List[float]]] = {m: [[] for _ in candidates] for m in models}
+    success: Dict[str, List[List[float]]] = {m: [[] for _ in per_model[m]] for m in models}
     for job, res in zip(jobs, done):
         ok = float(np.mean([r["success"] for r in res["records"]]))
-        success[job["model"]][candidates.index(job["latent"])].append(ok)
+        success[job["model"]][per_model[job["model"]].index(job["latent"])].append(ok)
     choice, rows = {}, []
     for m in models:
         means = [float(np.mean(v)) for v in success[m]]
-        best = max(range(len(candidates)), key=lambda i: (round(means[i], 9), -i))   # ties: the earlier one
-        choice[m] = candidates[best]
-        for i, c in enumerate(candidates):
+        best = max(range(len(means)), key=lambda i: (round(means[i], 9), -i))   # ties: the earlier one
+        choice[m] = per_model[m][best]
+        for i, c in enumerate(per_model[m]):
             rows.append({"model": m, "latent": {k: list(v) if isinstance(v, tuple) else v for k, v in c.items()},
                          "index": i, "success": success[m][i], "mean": means[i], "chosen": i == best})
     wall = time.perf_counter() - t0
 
     def label(c):
         r = c.get("latent_rates", (1.0, 1.0, 1.0))
-        return f"rates (1, {r[1]:g}, {r[2]:g})" + (", speed limit" if "latent_speed" in c else "")
+        return (f"rates (1, {r[1]:g}, {r[2]:g})" + (", speed limit" if "latent_speed" in c else "")
+                + (f", {c['flow']} flow" if "flow" in c else ""))
 
     lines = [f"# SE(2) peg: latent dynamics chosen on {n_starts} validation starts (seed {VALIDATION_SEED})\n",
              "| model | latent dynamics | " + " | ".join(f"{p:g} %" for p in percentages) + " | mean |",
@@ -954,7 +961,7 @@ def tune(out: str, models: Sequence[str] = ("ours", "inn", "prior"), candidates:
         vals = r["success"] if len(r["success"]) == len(percentages) else r["success"] * len(percentages)
         cells = [f"{100 * v:.0f} %" for v in vals]
         mark = "**" if r["chosen"] else ""
-        lines.append(f"| {r['model']} | {mark}{label(candidates[r['index']])}{mark} | " + " | ".join(cells)
+        lines.append(f"| {r['model']} | {mark}{label(per_model[r['model']][r['index']])}{mark} | " + " | ".join(cells)
                      + f" | {100 * r['mean']:.1f} % |")
     lines.append(f"\n{len(jobs)} jobs, {wall:.0f} s wall; {train_steps} training steps, {seconds:g} s per start.")
     text = "\n".join(lines) + "\n"
