@@ -185,7 +185,8 @@ def test_quick_run(tmp_path):
 
     for percent in cfg["percentages"]:
         path = os.path.join(out, "models", f"ours_p{percent:g}_seed0.safetensors")
-        a = audit(liesvf.VectorField.load(path), starts=300, seconds=20.0, dt=0.05, seed=1)
+        # at the experiment's own step (the controller's 1 / rate, no sub-steps)
+        a = audit(liesvf.VectorField.load(path), starts=300, seconds=20.0, dt=1.0 / cfg["rate"], seed=1)
         assert a.failures == 0 and a.worst_position_error < 1e-3, (percent, a.summary())
 
 

@@ -31,8 +31,9 @@ demonstrations are cached (:func:`load_demonstrations`; a small cache ships in l
 run); a missing cache is planned only when asked (``plan=True``, logged), never silently.
 
 Models, each trained on the first ``p %`` of the demonstrations (p in PERCENTAGES):
-- ``ours``: StableVectorField("SE2") with the latent dynamics LATENT["ours"] (a slow latent x axis, the hole's axis,
-  so that every trajectory ends moving along the hole's axis; a learned latent speed limit), exported to C++ and driven by the C++ VelocityController through the SE2FieldAdapter
+- ``ours``: StableVectorField("SE2", flow=OURS_FLOW) with the latent dynamics LATENT["ours"] (a slow latent x
+  axis, the hole's axis, so that every trajectory ends moving along the hole's axis; a learned latent speed
+  limit), exported to C++ and driven by the C++ VelocityController through the SE2FieldAdapter
   (``VectorField.task_field()``; docs/conventions.md) inside ``control.simulate``. With the paper's isotropic
   ``y_dot = -kappa y`` the bounded flow could not bend the field enough (0 % success: the peg hit the pieces
   beside the hole; docs/results.md).
@@ -98,11 +99,12 @@ BOUNDS = (4.0, 2.5)       # m: the SE(2) fields' workspace box half-widths (targ
 #: model that has them, each chosen by :func:`tune` on the validation starts (never the evaluation starts) from
 #: LATENT_CANDIDATES: slow latent x (the hole's axis) makes every trajectory end moving along the hole's axis; a
 #: learned speed limit matches the demonstrations' constant cruise. The choice and its table: docs/results.md.
-LATENT = {"ours": {"latent_rates": (1.0, 10.0, 10.0), "latent_speed": 1.0},
+LATENT = {"ours": {"latent_rates": (1.0, 30.0, 30.0), "latent_speed": 1.0},
           "inn": {"latent_rates": (1.0, 10.0, 10.0), "latent_speed": 1.0},
           "prior": {"latent_rates": (1.0, 10.0, 10.0), "latent_speed": 1.0}}
-#: Ours' flow family, chosen by :func:`tune` with its latent dynamics (docs/results.md).
-OURS_FLOW = "spline"
+#: Ours' flow family, chosen by :func:`tune` with its latent dynamics (docs/results.md): on this task the Euler
+#: flow validated better than the library's default spline flow (84 % vs 75 % mean validation success).
+OURS_FLOW = "euler"
 #: What :func:`tune` chooses from: the rate of y and the angle relative to x (1: the paper's isotropic rates),
 #: with or without the learned speed limit.
 LATENT_CANDIDATES = [{"latent_rates": (1.0, r, r), **({"latent_speed": 1.0} if v else {})}
