@@ -320,11 +320,17 @@ const Tensor& tensor_with_shape(const SafeTensors& st, const std::string& name, 
 
 // The weight matrix `name` [out x in] (row-major in the file), checked against the Lipschitz certificate:
 // sigma_max <= 1 + kSpectralTol.
-Eigen::MatrixXd spectrally_normalised_weight(const SafeTensors& st, const std::string& name, int out, int in) {
+// The matrix tensor `name` [out x in] (row-major in the file), shape- and finiteness-checked.
+Eigen::MatrixXd matrix_tensor(const SafeTensors& st, const std::string& name, int out, int in) {
   const Tensor& w = tensor_with_shape(st, name, {out, in});
   Eigen::MatrixXd W(out, in);
   for (int r = 0; r < out; ++r)
     for (int c = 0; c < in; ++c) W(r, c) = w.data[static_cast<std::size_t>(r) * in + c];
+  return W;
+}
+
+Eigen::MatrixXd spectrally_normalised_weight(const SafeTensors& st, const std::string& name, int out, int in) {
+  Eigen::MatrixXd W = matrix_tensor(st, name, out, in);
   const double sigma = Eigen::BDCSVD<Eigen::MatrixXd>(W).singularValues()(0);  // JacobiSVD: 8 s at 512x512
   if (!(sigma <= 1.0 + kSpectralTol)) {
     std::ostringstream os;
@@ -642,7 +648,7 @@ struct detail::FieldKernels {
       const double ky2 = kf.cwiseProduct(m.D).squaredNorm() / (m.latent_speed * m.latent_speed);
       kf *= 1.0 / std::sqrt(1.0 + ky2);
     }
-    if (!m.speed_W.empty()) kf *= speed_factor(m, ws, w);
+    kf *= speed_factor(m, ws, w);  // 1 without a speed factor
     // At the equilibrium the velocity is exactly 0 whatever J_F (a valid spline file's slopes may underflow it).
     if ((kf.array() == 0.0).all()) {
       zd.setZero(m.d);
@@ -732,7 +738,7 @@ struct detail::FieldKernels {
       if (version < 3)
         throw ModelError("field: a speed factor (tensor speed_range) needs format_version 3, the file says " +
                          std::to_string(version));
-      add_speed_tensors(st, m.d, expected);
+      add_speed_tensors(st, expected);
     }
     if (m.flow == FlowType::Euler) {
       add_euler_tensors(m, expected);
@@ -819,7 +825,7 @@ struct detail::FieldKernels {
     return n;
   }
 
-  static void add_speed_tensors(const SafeTensors& st, int /*d*/, std::set<std::string>& names) {
+  static void add_speed_tensors(const SafeTensors& st, std::set<std::string>& names) {
     names.insert("speed_range");
     const int n = speed_layer_count(st);
     for (int k = 0; k < n; ++k) {
@@ -847,11 +853,7 @@ struct detail::FieldKernels {
                          std::to_string(in) + "] (H in [1, 4096]): the speed factor maps the latent (" +
                          std::to_string(m.d) + ") to one number");
       const int out = static_cast<int>(shape[0]);
-      const Tensor& w = tensor_with_shape(st, p + ".weight", {out, in});
-      Eigen::MatrixXd W(out, in);
-      for (int i = 0; i < out; ++i)
-        for (int j = 0; j < in; ++j) W(i, j) = w.data[static_cast<std::size_t>(i) * in + j];
-      m.speed_W.push_back(std::move(W));
+      m.speed_W.push_back(matrix_tensor(st, p + ".weight", out, in));
       m.speed_b.push_back(vector_tensor(st, p + ".bias", out));
       in = out;
     }
