@@ -44,13 +44,77 @@ def _positive_float(text: str) -> float:
     return v
 
 
+def _names(*counts: int):
+    """argparse type: comma-separated names, as many as one of ``counts``."""
+    def parse(text: str):
+        names = [n.strip() for n in text.split(",") if n.strip()]
+        if len(names) not in counts:
+            raise argparse.ArgumentTypeError(f"expected {' or '.join(map(str, counts))} comma-separated names, "
+                                             f"got {text!r}")
+        return tuple(names)
+    return parse
+
+
+def load_training_data(args):
+    """The demonstrations ``liesvf train`` reads (``--data`` and the import flags)."""
+    from .data import CsvLayout, Preprocessing, load
+    from .data.rosbag import is_bag
+    from .extras import require
+
+    if not args.data.lower().endswith(".npz"):
+        require("import", f"reading {args.data}", *(("rosbags", "scipy") if is_bag(args.data) or args.topic
+                                                     else ("scipy",)))
+    robot = None
+    if args.urdf or args.base or args.tip:
+        if not (args.urdf and args.base and args.tip):
+            raise ValueError("--urdf needs --base and --tip (and they need --urdf)")
+        from . import Robot
+        robot = Robot.from_urdf(args.urdf, args.base, args.tip)
+    layout = CsvLayout(time=args.time_column, dt=args.sample_dt, time_scale=args.time_scale, id=args.id_column,
+                       position=args.position, quaternion=args.quaternion, quaternion_order=args.quaternion_order,
+                       matrix=args.matrix, rpy=args.rpy, heading=args.heading, degrees=args.degrees)
+    prep = Preprocessing(dt=args.resample_dt, window=args.filter_window, trim=args.trim,
+                         split_pause=args.split_pauses, position_scale=args.position_scale)
+    return load(args.data, group=args.group, topic=args.topic, frames=args.frames, robot=robot, layout=layout,
+                prep=prep)
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="liesvf", description="Stable vector fields on Lie groups.")
     sub = p.add_subparsers(dest="command", required=True)
 
     t = sub.add_parser("train", help="train a stable field from demonstrations and export it")
     t.add_argument("--group", help="SO2, SO3, SE2, SE3 or S2 (read from the file if it says)")
-    t.add_argument("--data", required=True, help=".npz with poses+velocities, poses+lengths+dt, or the pouring layout")
+    t.add_argument("--data", required=True,
+                   help="demonstrations: .npz (poses+velocities, poses+lengths+dt, or the pouring layout), .csv or a "
+                        "folder of them, a ROS 1 .bag, a ROS 2 bag folder, or a folder of bags (docs/tutorial.md)")
+    imp = t.add_argument_group("import (CSV and ROS bags; see liesvf.data)")
+    imp.add_argument("--topic", help="bag topic: PoseStamped, TransformStamped, tf (with --frames) or JointState "
+                                     "(with --urdf/--base/--tip)")
+    imp.add_argument("--frames", type=_names(2), metavar="PARENT,CHILD", help="tf frame pair on a tf topic")
+    imp.add_argument("--urdf", help="robot for JointState topics: tool pose by forward kinematics")
+    imp.add_argument("--base", help="base link of --urdf")
+    imp.add_argument("--tip", help="tool link of --urdf")
+    imp.add_argument("--time-column", help="CSV time column (default: t, time, timestamp or stamp)")
+    imp.add_argument("--time-scale", type=_positive_float, default=1.0,
+                     help="CSV time unit in seconds (1e-9 for nanoseconds)")
+    imp.add_argument("--sample-dt", type=_positive_float, help="CSV without a time column: the fixed sample period (s)")
+    imp.add_argument("--id-column", help="CSV demonstration id column (default: id, demo, demo_id, episode, trajectory)")
+    imp.add_argument("--position", type=_names(2, 3), metavar="X,Y[,Z]", help="CSV position columns (default: x,y,z)")
+    imp.add_argument("--quaternion", type=_names(4), metavar="A,B,C,D", help="CSV quaternion columns (with --quaternion-order)")
+    imp.add_argument("--quaternion-order", choices=("wxyz", "xyzw"), help="order of the --quaternion columns")
+    imp.add_argument("--matrix", type=_names(9), metavar="R11,...,R33", help="CSV rotation-matrix columns, row-major")
+    imp.add_argument("--rpy", type=_names(3), metavar="ROLL,PITCH,YAW", help="CSV roll-pitch-yaw columns (R = Rz Ry Rx)")
+    imp.add_argument("--heading", help="CSV planar heading column (SE2 / SO2)")
+    imp.add_argument("--degrees", action="store_true", help="CSV angles are in degrees")
+    imp.add_argument("--position-scale", type=_positive_float, default=1.0, help="multiply positions (0.001: mm -> m)")
+    imp.add_argument("--resample-dt", type=_positive_float, help="resampling step (s; default: the median sample step)")
+    imp.add_argument("--filter-window", type=float, default=0.1,
+                     help="Savitzky-Golay window for the velocities (s; 0: raw finite differences)")
+    imp.add_argument("--trim", type=float, default=0.02,
+                     help="standstill threshold, a fraction of the peak speed, trimmed at both ends")
+    imp.add_argument("--split-pauses", type=_positive_float, metavar="SECONDS",
+                     help="split a recording into demonstrations at standstills this long")
     t.add_argument("--out", required=True, help="output .safetensors")
     t.add_argument("--target", type=_floats, help="target pose, row-major (default: mean end pose / last pose)")
     t.add_argument("--bounds", type=_floats, help="SE2/SE3 workspace half-widths in metres (default: from data)")
@@ -123,11 +187,13 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def cmd_train(args) -> int:
-    from .data import load_npz, se3_mean
+    from .data import se3_mean
     from .models import StableVectorField
     from .train import fit
 
-    demos = load_npz(args.data, args.group)
+    demos = load_training_data(args)
+    print(f"read {len(demos.trajectories) or demos.num_trajectories} {demos.group} demonstration(s), "
+          f"{len(demos)} samples" + (f", dt = {demos.dt:g} s" if demos.dt else "") + f" from {args.data}")
     shape = demos.poses.shape[1:]
     if args.target is not None:
         if args.target.size != int(np.prod(shape)):
@@ -216,9 +282,11 @@ def cmd_experiment(args) -> int:
     import importlib
 
     from .experiments import EXPERIMENTS
+    from .extras import EXPERIMENT_EXTRAS, require
 
     if args.name not in EXPERIMENTS:
         raise ValueError(f"unknown experiment {args.name!r}; expected one of {', '.join(EXPERIMENTS)}")
+    require(EXPERIMENT_EXTRAS[args.name], f"liesvf experiment {args.name}")
     try:
         module = importlib.import_module(EXPERIMENTS[args.name])
     except ImportError as exc:
@@ -236,13 +304,15 @@ def cmd_experiment(args) -> int:
 
 
 def main(argv: Optional[List[str]] = None) -> int:
+    from .extras import MissingDependency
+
     parser = build_parser()
     args = parser.parse_args(argv)
     handlers = {"train": cmd_train, "check": cmd_check, "run": cmd_run, "demo": cmd_demo,
                 "experiment": cmd_experiment}
     try:
         return handlers[args.command](args)
-    except (ValueError, OSError, KeyError) as exc:
+    except (ValueError, OSError, KeyError, MissingDependency) as exc:
         msg = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
         print(f"liesvf: error: {msg}", file=sys.stderr)
         return 2

@@ -10,8 +10,8 @@ from typing import List, Optional, Sequence
 
 import numpy as np
 
-from . import lie
-from .groups import POSE_SHAPE, VELOCITY_DIM, check_group
+from .. import lie
+from ..groups import POSE_SHAPE, VELOCITY_DIM, check_group
 
 
 @dataclass
@@ -134,7 +134,7 @@ def se3_mean(poses: np.ndarray, iterations: int = 50, tol: float = 1e-14) -> np.
 
 def default_pouring_path() -> str:
     """The pouring demonstrations shipped with liesvf (a copy of shared/data/pouring_demos.npz)."""
-    return os.path.join(os.path.dirname(os.path.abspath(__file__)), "resources", "pouring_demos.npz")
+    return os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "resources", "pouring_demos.npz")
 
 
 def load_pouring(path: Optional[str] = None) -> Demonstrations:
