@@ -166,6 +166,8 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--rate", type=_positive_float, default=1000.0)
     r.add_argument("--seconds", type=_positive_float, default=10.0)
     r.add_argument("--plot", default="run.png", help="where to save the plot")
+    r.add_argument("--sim", choices=("kinematic", "mujoco"), default="kinematic",
+                   help="kinematic (C++, joint velocities integrated) or mujoco (physics, gravity on; liesvf[sim])")
 
     e = sub.add_parser("experiment", help="run one of the paper's experiments (tables + plots in --out)")
     e.add_argument("name", help="s2-lasa, se2-peg or se3-pour")
@@ -264,9 +266,12 @@ def cmd_check(args) -> int:
 
 def cmd_run(args) -> int:
     from .demo import run_arm
+    from .extras import require
 
+    if args.sim == "mujoco":
+        require("sim", "liesvf run --sim mujoco")
     res = run_arm(args.urdf, args.base, args.tip, args.field, args.q0, home=args.home, rate=args.rate,
-                  seconds=args.seconds, plot=args.plot)
+                  seconds=args.seconds, plot=args.plot, sim=args.sim)
     print(res)
     return 0
 

@@ -27,19 +27,40 @@ class ArmRun:
         return self.final_position_error < SUCCESS_POSITION and self.final_rotation_error < SUCCESS_ROTATION
 
     def __str__(self) -> str:
-        return (f"final error {self.final_position_error:.2e} m, {self.final_rotation_error:.2e} rad, "
+        text = (f"final error {self.final_position_error:.2e} m, {self.final_rotation_error:.2e} rad, "
                 f"{'reached' if self.success else 'NOT reached'}; faults {self.faults}")
+        if "tracking_error" in self.trajectory:       # physics in the loop
+            tr = self.trajectory
+            text += (f"; MuJoCo: joint tracking error max {tr['tracking_error'].max():.2e} rad, "
+                     f"periods at a joint limit {int(tr['at_limit'].sum())}, "
+                     f"with a saturated torque {int(tr['torque_saturated'].sum())}")
+        return text
 
 
-def closed_loop(robot, field, q0, *, home=None, rate=1000.0, seconds=15.0, **kw) -> ArmRun:
-    """Run the C++ controller + kinematic simulator from q0 and summarise the run."""
-    from .control import simulate
+SIMULATORS = ("kinematic", "mujoco")
 
+
+def closed_loop(robot, field, q0, *, home=None, rate=1000.0, seconds=15.0, sim="kinematic", urdf=None,
+                **kw) -> ArmRun:
+    """Run the C++ controller from q0 against the kinematic simulator (C++, ``liesvf.control.simulate``) or
+    MuJoCo's dynamics of ``urdf`` (``liesvf.mujoco_sim.simulate_mujoco``) and summarise the run."""
     params = dict(kw)
     if home is not None:
         params.setdefault("home", np.asarray(home, dtype=float))
         params.setdefault("nullspace_gain", 0.5)
-    traj = simulate(robot, field, np.asarray(q0, dtype=float), rate=rate, seconds=seconds, **params)
+    if sim == "mujoco":
+        from .mujoco_sim import simulate_mujoco
+
+        if urdf is None:
+            raise ValueError("closed_loop: sim='mujoco' needs the robot's urdf")
+        traj = simulate_mujoco(robot, field, np.asarray(q0, dtype=float), urdf=urdf, rate=rate, seconds=seconds,
+                               **params)
+    elif sim == "kinematic":
+        from .control import simulate
+
+        traj = simulate(robot, field, np.asarray(q0, dtype=float), rate=rate, seconds=seconds, **params)
+    else:
+        raise ValueError(f"unknown simulator {sim!r}; expected one of {', '.join(SIMULATORS)}")
     lim = robot.joint_limits
     q = traj["q"]
     violation = float(max(0.0, np.max(lim.lower - q), np.max(q - lim.upper)))
@@ -48,8 +69,9 @@ def closed_loop(robot, field, q0, *, home=None, rate=1000.0, seconds=15.0, **kw)
 
 
 def run_arm(urdf: str, base: str, tip: str, field_path: str, q0, home=None, rate=1000.0, seconds=10.0,
-            plot: Optional[str] = "run.png") -> ArmRun:
-    """``liesvf run``: load a URDF and an exported SE3 field, run the closed loop, plot it."""
+            plot: Optional[str] = "run.png", sim: str = "kinematic") -> ArmRun:
+    """``liesvf run``: load a URDF and an exported SE3 field, run the closed loop (``sim``: kinematic or
+    mujoco), plot it."""
     from . import Robot, VectorField
 
     robot = Robot.from_urdf(urdf, base, tip)
@@ -59,7 +81,7 @@ def run_arm(urdf: str, base: str, tip: str, field_path: str, q0, home=None, rate
     q0 = np.asarray(q0, dtype=float)
     if q0.shape != (robot.dof,):
         raise ValueError(f"--q0 needs {robot.dof} values for this arm, got {q0.size}")
-    run = closed_loop(robot, field.task_field(), q0, home=home, rate=rate, seconds=seconds)
+    run = closed_loop(robot, field.task_field(), q0, home=home, rate=rate, seconds=seconds, sim=sim, urdf=urdf)
     if plot:
         plot_runs([run], None, field.target, plot)
     return run

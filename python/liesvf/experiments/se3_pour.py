@@ -519,6 +519,25 @@ def _downsample(traj: dict, every: int) -> dict:
             "position_error": traj["position_error"][::every], "rotation_error": traj["rotation_error"][::every]}
 
 
+OURS = ("ours", "ours_euler", "ours_speed")
+
+
+def train_ours(model: str, seed: int, train_steps: int, path: str, task=None):
+    """Train one of ``OURS`` on the pouring demos with ``seed`` and export it to ``path``; the TrainResult."""
+    from ..models import StableVectorField
+    from ..train import fit
+
+    task = task or pouring_task()
+    torch.manual_seed(seed)
+    m = StableVectorField("SE3", target=task.target, bounds=task.bounds, hidden=FIELD_HIDDEN,
+                          flow="euler" if model == "ours_euler" else "spline",
+                          speed_factor=SPEED_FACTOR if model == "ours_speed" else None)
+    res = fit(m, task.demos, steps=train_steps, seed=seed, progress=False)
+    os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
+    m.export(path)
+    return res
+
+
 def run_job(model: str, seed: int, train_steps: int, n_random: int, seconds: float, rate: float, out: str,
             rollout_rate: float = 50.0, plot_every: int = 10, audit_starts: int = 0) -> dict:
     """Train ``model`` with ``seed``, run all start sets, return per-start records (+ paths for the plots)."""
@@ -530,18 +549,10 @@ def run_job(model: str, seed: int, train_steps: int, n_random: int, seconds: flo
     starts = start_sets(robot, task.target, n_random)
     diag_rows = max(2, int(round(0.25 * rate)))
     info = {"model": model, "seed": seed}
-    if model in ("ours", "ours_euler", "ours_speed"):
-        from ..models import StableVectorField
-        from ..train import fit
-
-        flow = "euler" if model == "ours_euler" else "spline"
-        m = StableVectorField("SE3", target=task.target, bounds=task.bounds, hidden=FIELD_HIDDEN, flow=flow,
-                              speed_factor=SPEED_FACTOR if model == "ours_speed" else None)
-        res = fit(m, task.demos, steps=train_steps, seed=seed, progress=False)
-        info.update(train_seconds=res.seconds, val_ratio=res.final_val_ratio)
+    if model in OURS:
         path = os.path.join(out, "models", f"{model}_seed{seed}.safetensors")
-        os.makedirs(os.path.dirname(path), exist_ok=True)
-        m.export(path)
+        res = train_ours(model, seed, train_steps, path, task)
+        info.update(train_seconds=res.seconds, val_ratio=res.final_val_ratio)
         field = VectorField.load(path)
         if audit_starts:
             from ..audit import audit
