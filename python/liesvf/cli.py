@@ -1,4 +1,4 @@
-"""The ``liesvf`` command line: train, run, check, demo.
+"""The ``liesvf`` command line: train, check, run, plot, demo, experiment.
 
 Bad arguments or inputs end with a one-line ``liesvf: error: ...`` and exit status 2, never a traceback.
 """
@@ -79,16 +79,9 @@ def load_training_data(args):
                 prep=prep)
 
 
-def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="liesvf", description="Stable vector fields on Lie groups.")
-    sub = p.add_subparsers(dest="command", required=True)
-
-    t = sub.add_parser("train", help="train a stable field from demonstrations and export it")
-    t.add_argument("--group", help="SO2, SO3, SE2, SE3 or S2 (read from the file if it says)")
-    t.add_argument("--data", required=True,
-                   help="demonstrations: .npz (poses+velocities, poses+lengths+dt, or the pouring layout), .csv or a "
-                        "folder of them, a ROS 1 .bag, a ROS 2 bag folder, or a folder of bags (docs/tutorial.md)")
-    imp = t.add_argument_group("import (CSV and ROS bags; see liesvf.data)")
+def add_import_arguments(parser) -> None:
+    """The flags of liesvf.data.load: how CSV files and ROS bags are read and preprocessed."""
+    imp = parser.add_argument_group("import (CSV and ROS bags; see liesvf.data)")
     imp.add_argument("--topic", help="bag topic: PoseStamped, TransformStamped, tf (with --frames) or JointState "
                                      "(with --urdf/--base/--tip)")
     imp.add_argument("--frames", type=_names(2), metavar="PARENT,CHILD", help="tf frame pair on a tf topic")
@@ -115,6 +108,18 @@ def build_parser() -> argparse.ArgumentParser:
                      help="standstill threshold, a fraction of the peak speed, trimmed at both ends")
     imp.add_argument("--split-pauses", type=_positive_float, metavar="SECONDS",
                      help="split a recording into demonstrations at standstills this long")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="liesvf", description="Stable vector fields on Lie groups.")
+    sub = p.add_subparsers(dest="command", required=True)
+
+    t = sub.add_parser("train", help="train a stable field from demonstrations and export it")
+    t.add_argument("--group", help="SO2, SO3, SE2, SE3 or S2 (read from the file if it says)")
+    t.add_argument("--data", required=True,
+                   help="demonstrations: .npz (poses+velocities, poses+lengths+dt, or the pouring layout), .csv or a "
+                        "folder of them, a ROS 1 .bag, a ROS 2 bag folder, or a folder of bags (docs/tutorial.md)")
+    add_import_arguments(t)
     t.add_argument("--out", required=True, help="output .safetensors")
     t.add_argument("--target", type=_floats, help="target pose, row-major (default: mean end pose / last pose)")
     t.add_argument("--bounds", type=_floats, help="SE2/SE3 workspace half-widths in metres (default: from data)")
@@ -178,6 +183,15 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--out", help="output folder (default: out/<name>)")
     e.add_argument("--plan", action="store_true",
                    help="se2-peg: plan the demonstrations (OMPL, minutes) when their cache is missing")
+
+    pl = sub.add_parser("plot", help="picture of an exported field, with demonstrations (liesvf.plots)")
+    pl.add_argument("model", help="an exported .safetensors field")
+    pl.add_argument("--data", help="demonstrations to overlay (any format of liesvf train --data)")
+    pl.add_argument("--group", help="the group of --data when the file does not say")
+    pl.add_argument("--out", help="the picture (default: next to MODEL, .png)")
+    pl.add_argument("--dt", type=_positive_float, help="rollout step (s; default: the demos' sample time or 0.02)")
+    pl.add_argument("--seconds", type=_positive_float, help="rollout length (s)")
+    add_import_arguments(pl)
 
     d = sub.add_parser("demo", help="train the pouring field, export it, run the C++ controller on the KUKA arm")
     d.add_argument("--out", default="out/demo")
@@ -276,6 +290,17 @@ def cmd_run(args) -> int:
     return 0
 
 
+def cmd_plot(args) -> int:
+    from .field import VectorField
+    from .plots import plot_field
+
+    field = VectorField.load(args.model)
+    demos = load_training_data(args) if args.data else None
+    out = args.out or os.path.splitext(args.model)[0] + ".png"
+    print(f"wrote {plot_field(field, demos, out, dt=args.dt, seconds=args.seconds)}")
+    return 0
+
+
 def cmd_demo(args) -> int:
     from .demo import run_demo
 
@@ -313,7 +338,7 @@ def main(argv: Optional[List[str]] = None) -> int:
 
     parser = build_parser()
     args = parser.parse_args(argv)
-    handlers = {"train": cmd_train, "check": cmd_check, "run": cmd_run, "demo": cmd_demo,
+    handlers = {"train": cmd_train, "check": cmd_check, "run": cmd_run, "demo": cmd_demo, "plot": cmd_plot,
                 "experiment": cmd_experiment}
     try:
         return handlers[args.command](args)

@@ -91,21 +91,24 @@ def plot_runs(runs: Sequence[ArmRun], demos, target, path: str, held_out=None) -
     """End-effector paths (with the demonstrations if given) and the errors over time; with ``held_out`` =
     (demonstrations, {name: rollouts}) a third panel overlays held-out demonstrations and the rollouts from
     their first poses."""
-    import matplotlib
+    from .plots import pyplot
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    plt = pyplot()
     panels = 3 if held_out else 2
     fig = plt.figure(figsize=(6 * panels, 5))
     ax = fig.add_subplot(1, panels, 1, projection="3d")
     if demos is not None:
         for i, traj in enumerate(demos.trajectories):
             ax.plot(*traj[:, :3, 3].T, color="0.75", lw=0.6, label="demonstrations" if i == 0 else None)
+    from .lie import SO3
+    from .plots import draw_frames
+
     for i, run in enumerate(runs):
         p = run.trajectory["pose"][:, :3]
         ax.plot(*p.T, lw=1.5, label=f"start {i}" if len(runs) <= 10 else None)
         ax.scatter(*p[0], s=12)
+        if i < 3:   # the tool's orientation along the first runs (x red, y green, z blue)
+            draw_frames(ax, p, SO3.exp(run.trajectory["pose"][:, 3:]), max(1, len(p) // 6), 0.04)
     ax.scatter(*np.asarray(target)[:3, 3], marker="*", s=200, color="k", label="target")
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")

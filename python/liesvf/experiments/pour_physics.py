@@ -62,8 +62,11 @@ def run_start(robot, field, start: dict, sim: str, rate: float, seconds: float, 
     rec = {"set": start["set"], "index": start["index"], "sim": sim, "success": bool(run.success),
            "final_position_error": run.final_position_error, "final_rotation_error": run.final_rotation_error,
            "faults": run.faults, "joint_limit_violation": run.joint_limit_violation}
+    lim = robot.joint_limits
+    at_limit = np.any((tr["q"] <= lim.lower + 1e-3) | (tr["q"] >= lim.upper - 1e-3), axis=1)
+    rec["periods_at_limit"] = int(at_limit.sum())
     if sim == "mujoco":
-        rec.update(tracking_error_max=float(tr["tracking_error"].max()), periods_at_limit=int(tr["at_limit"].sum()),
+        rec.update(tracking_error_max=float(tr["tracking_error"].max()),
                    periods_saturated=int(tr["torque_saturated"].sum()))
     if start["set"] == "moving_target":
         moving = (tr["t"] >= MOVE_START) & (tr["t"] <= MOVE_END)
@@ -85,10 +88,10 @@ def summarize(records: List[dict]) -> List[dict]:
                 continue
             row = {"set": s, "sim": sim, "starts": len(rs), "success": sum(r["success"] for r in rs),
                    "median_final_position_error": float(np.median([r["final_position_error"] for r in rs])),
-                   "median_final_rotation_error": float(np.median([r["final_rotation_error"] for r in rs]))}
+                   "median_final_rotation_error": float(np.median([r["final_rotation_error"] for r in rs])),
+                   "starts_touching_a_limit": sum(r["periods_at_limit"] > 0 for r in rs)}
             if sim == "mujoco":
                 row.update(tracking_error_max=max(r["tracking_error_max"] for r in rs),
-                           starts_touching_a_limit=sum(r["periods_at_limit"] > 0 for r in rs),
                            starts_saturating=sum(r["periods_saturated"] > 0 for r in rs))
             if s == "moving_target":
                 row.update(lag_position_mean=float(np.mean([r["lag_position_mean"] for r in rs])),
@@ -107,16 +110,15 @@ def markdown(rows: List[dict]) -> str:
                if "lag_position_mean" in r else "")
         lines.append(f"| {r['set']} | {r['sim']} | {r['success']}/{r['starts']} | "
                      f"{r['median_final_position_error']:.1e}, {r['median_final_rotation_error']:.1e} | "
-                     f"{r.get('tracking_error_max', float('nan')):.1e} | {r.get('starts_touching_a_limit', '')} | {lag} |"
+                     f"{r.get('tracking_error_max', float('nan')):.1e} | {r['starts_touching_a_limit']} | {lag} |"
                      .replace("| nan |", "| — |"))
     return "\n".join(lines) + "\n"
 
 
 def plot(records: List[dict], out: str) -> str:
-    import matplotlib
+    from ..plots import pyplot
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     fig, axes = plt.subplots(1, 3, figsize=(17, 4.6))
     colors = {"kinematic": "tab:blue", "mujoco": "tab:red"}

@@ -546,10 +546,9 @@ _COLORS = {"ours": "tab:blue", "affine": "tab:orange", "rff": "tab:green", "eule
 
 def plot(out: str, plot_data: Dict[str, Dict[str, dict]]) -> List[str]:
     """``fields_<shape>.png`` and ``sphere_<shape>.png`` for each shape in ``plot_data``; returns the paths."""
-    import matplotlib
+    from ..plots import pyplot, draw_chart_disc, draw_sphere
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     paths = []
     for shape, per_model in plot_data.items():
@@ -557,13 +556,7 @@ def plot(out: str, plot_data: Dict[str, Dict[str, dict]]) -> List[str]:
         fig, axes = plt.subplots(1, len(names), figsize=(5 * len(names), 5), squeeze=False)
         for ax, name in zip(axes[0], names):
             d = per_model[name]
-            g = d["grid"]
-            vel = d["chart_velocity"]
-            speed = np.linalg.norm(vel, axis=-1)
-            ax.streamplot(g, g, vel[..., 0], vel[..., 1], color=np.log10(speed + 1e-6), cmap="Greys",
-                          density=1.2, linewidth=0.6, arrowsize=0.6)
-            t = np.linspace(0, 2 * np.pi, 200)
-            ax.plot(np.pi * np.cos(t), np.pi * np.sin(t), "k-", lw=1)
+            draw_chart_disc(ax, d["grid"], d["chart_velocity"])
             for demo in d["demos"]:
                 c = chart(demo)
                 ax.plot(c[:, 0], c[:, 1], color="k", lw=2.0, alpha=0.5)
@@ -573,10 +566,8 @@ def plot(out: str, plot_data: Dict[str, Dict[str, dict]]) -> List[str]:
             if len(d["failed_starts"]):
                 c = chart(d["failed_starts"])
                 ax.plot(c[:, 0], c[:, 1], "rx", ms=3, alpha=0.6)
-            ax.plot(0, 0, "k*", ms=10)
             ax.set_xlim(-3.3, 3.3)
             ax.set_ylim(-3.3, 3.3)
-            ax.set_aspect("equal")
             ax.set_title(f"{MODEL_LABELS.get(name, name)}\n{len(d['failed_starts'])} failed starts (red x)",
                          fontsize=9)
             ax.set_xlabel("log at target, e1 (rad)")
@@ -589,12 +580,10 @@ def plot(out: str, plot_data: Dict[str, Dict[str, dict]]) -> List[str]:
         paths.append(p)
 
         fig = plt.figure(figsize=(4.5 * len(names), 4.8))
-        uu, vv = np.mgrid[0:2 * np.pi:40j, 0:np.pi:20j]
         for i, name in enumerate(names):
             d = per_model[name]
             ax = fig.add_subplot(1, len(names), i + 1, projection="3d")
-            ax.plot_wireframe(np.cos(uu) * np.sin(vv), np.sin(uu) * np.sin(vv), np.cos(vv), color="0.85",
-                              lw=0.4)
+            draw_sphere(ax)
             for demo in d["demos"]:
                 ax.plot(*demo.T, color="k", lw=2, alpha=0.5)
             for rep in d["repro"]:
@@ -604,9 +593,6 @@ def plot(out: str, plot_data: Dict[str, Dict[str, dict]]) -> List[str]:
                 bad = bool(d["rollout_failed"][j])
                 ax.plot(*paths_[:, j].T, color="tab:red" if bad else "tab:green", lw=0.6, alpha=0.7)
             ax.scatter(*np.asarray(TARGET), color="k", marker="*", s=60)
-            ax.set_box_aspect((1, 1, 1), zoom=1.35)
-            ax.set_axis_off()
-            ax.view_init(elev=35, azim=-60)
             ax.set_title(f"{MODEL_LABELS.get(name, name)}\nrollouts: green reach the target, red do not",
                          fontsize=9)
         fig.suptitle(f"{shape} on S2 (target: the star at the north pole)")

@@ -805,10 +805,9 @@ def markdown(summary: Sequence[dict], percentages: Sequence[float], n_demos: int
 
 
 def plot(results: dict, out: str) -> List[str]:
-    import matplotlib
+    from ..plots import pyplot
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
     from matplotlib.patches import Rectangle
 
     files = []

@@ -692,10 +692,9 @@ def markdown(summary: Sequence[dict], seeds: int) -> str:
 
 
 def plot(results: dict, out: str) -> List[str]:
-    import matplotlib
+    from ..plots import pyplot
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     task = pouring_task()
     paths = [p for j in results["jobs"] if j["info"]["seed"] == 0 for p in
