@@ -333,7 +333,7 @@ def test_bag_joint_states_through_our_forward_kinematics(tmp_path, version):
                      "sensor_msgs/msg/JointState", msgs)
     rec = data.read_bag(path, "/joint_states", robot=robot)
     np.testing.assert_allclose(rec.poses, robot.fk(q), atol=1e-12)
-    np.testing.assert_allclose(rec.time, t + 50, atol=1e-6)
+    np.testing.assert_allclose(rec.time, t - t[0], atol=1e-9)           # seconds from the first message
     demos = data.load(path, topic="/joint_states", robot=robot)
     assert demos.num_trajectories == 1 and 150 < len(demos) < 220
     with pytest.raises(DataError, match="needs a robot"):
@@ -409,7 +409,7 @@ def test_bad_bags_are_named_errors(tmp_path):
     with pytest.raises(DataError, match="message 10 has a NaN pose"):
         data.load(write_bag(tmp_path / "nan.bag", 1, "/tool_pose", KINDS["pose"], nan), topic="/tool_pose")
     back = msgs[:5] + [msgs[3]] + msgs[6:]          # read in receive order: message 3's stamp twice
-    with pytest.raises(DataError, match=r"time does not increase at sample 4 \(99.53 s, then 99.53 s\)"):
+    with pytest.raises(DataError, match=r"time does not increase at sample 4 \(0.03 s, then 0.03 s\)"):
         data.load(write_bag(tmp_path / "back.bag", 1, "/tool_pose", KINDS["pose"], back), topic="/tool_pose")
     with pytest.raises(DataError, match="1 message"):
         data.load(write_bag(tmp_path / "one.bag", 1, "/tool_pose", KINDS["pose"], msgs[:1]), topic="/tool_pose")
@@ -455,3 +455,23 @@ def test_cli_trains_from_csv_with_column_flags(tmp_path):
     rc = cli.main(["train", "--data", str(p), "--position", "px,py,pz", "--quaternion", "a,b,c,d",
                    "--out", str(tmp_path / "x.safetensors"), "--iterations", "5"])
     assert rc == 2 and not (tmp_path / "x.safetensors").exists()
+
+
+@pytest.mark.parametrize("name,ros2", [("bags", False), ("bags2", True), ("demos.csv", False)])
+def test_example_recordings_read_back_as_the_shipped_demonstrations(tmp_path, name, ros2):
+    from liesvf.data import example
+
+    path = str(tmp_path / "sub" / name)
+    example.write(path, demos=3, pause=0.5, ros2=ros2)
+    assert sorted(os.listdir(tmp_path / "sub")) == [name]                # nothing else left behind
+    with pytest.raises(FileExistsError):
+        example.write(path, demos=3)
+    demos = data.load(path, topic=None if name.endswith(".csv") else example.TOPIC)
+    assert demos.num_trajectories == 3
+    shipped = data.load_pouring()
+    pick = np.unique(np.linspace(0, len(shipped.trajectories) - 1, 3).round().astype(int))
+    for tr, i in zip(demos.trajectories, pick):
+        ref = shipped.trajectories[i]
+        # the same motion, less the standstill trimmed at its ends: every kept pose is on the shipped demo
+        dist = np.abs(ref[None, :, :3, 3] - tr[:, None, :3, 3]).max(axis=-1).min(axis=1)
+        assert dist.max() < 1e-6 and len(tr) > 0.6 * len(ref)

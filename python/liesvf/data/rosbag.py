@@ -11,7 +11,8 @@ One topic is read; its message type decides how a sample becomes a pose (of the 
   (``liesvf.Robot``, from a URDF with base and tip links); the message's joint names are matched to the chain's,
   so their order and extra joints (e.g. grippers) do not matter.
 
-Time is the message's ``header.stamp``, or the bag's receive time where the stamp is zero. Quaternions are
+Time is the message's ``header.stamp``, or the bag's receive time where the stamp is zero, in seconds from the
+first message. Quaternions are
 Hamilton (ROS's). A bag is one recording; :class:`~liesvf.data.preprocess.Preprocessing` trims it and can split it
 at pauses into several demonstrations.
 """
@@ -46,8 +47,8 @@ def is_bag(path: str) -> bool:
     return path.lower().endswith((".bag", ".db3", ".mcap"))
 
 
-def _stamp(header) -> float:
-    return float(header.stamp.sec) + 1e-9 * float(header.stamp.nanosec)
+def _stamp_ns(header) -> int:
+    return int(header.stamp.sec) * 1_000_000_000 + int(header.stamp.nanosec)
 
 
 def _pose_row(position, orientation) -> np.ndarray:
@@ -67,7 +68,7 @@ def read_bag(path: str, topic: str, *, frames: Optional[Tuple[str, str]] = None,
     if not os.path.exists(path):
         raise FileNotFoundError(f"no such bag: {path}")
     source = f"{path} [{topic}]"
-    stamps: List[float] = []
+    stamps: List[int] = []          # ns: float seconds since 1970 would lose a quarter microsecond
     rows: List[np.ndarray] = []
     joints: List[np.ndarray] = []
     try:
@@ -91,10 +92,10 @@ def read_bag(path: str, topic: str, *, frames: Optional[Tuple[str, str]] = None,
                     for tf in msg.transforms:
                         if (tf.header.frame_id.lstrip("/"), tf.child_frame_id.lstrip("/")) == \
                                 tuple(f.lstrip("/") for f in frames):
-                            stamps.append(_stamp(tf.header) or 1e-9 * receive_ns)
+                            stamps.append(_stamp_ns(tf.header) or int(receive_ns))
                             rows.append(_pose_row(tf.transform.translation, tf.transform.rotation))
                     continue
-                t = _stamp(msg.header) or 1e-9 * receive_ns
+                t = _stamp_ns(msg.header) or int(receive_ns)
                 if msgtype == JOINT_STATE_TYPE:
                     if index is None:
                         index = _joint_index(list(msg.name), robot.joint_names, source)
@@ -117,7 +118,8 @@ def read_bag(path: str, topic: str, *, frames: Optional[Tuple[str, str]] = None,
 
     if msgtype == TF_TYPE and not rows:
         raise DataError(f"{source}: no transform from {frames[0]!r} to {frames[1]!r}")
-    t = np.asarray(stamps)
+    # seconds from the first message, exact in ns before the conversion (Recording.time is what a user sees)
+    t = (np.asarray(stamps, dtype=np.int64) - (stamps[0] if stamps else 0)) * 1e-9
     if msgtype == JOINT_STATE_TYPE:
         q = np.stack(joints) if joints else np.zeros((0, robot.dof))
         if not np.all(np.isfinite(q)):
