@@ -317,6 +317,8 @@ def cmd_experiment(args) -> int:
     if args.name not in EXPERIMENTS:
         raise ValueError(f"unknown experiment {args.name!r}; expected one of {', '.join(EXPERIMENTS)}")
     require(EXPERIMENT_EXTRAS[args.name], f"liesvf experiment {args.name}")
+    if args.backend == "ray":
+        require("cluster", "--backend ray")
     try:
         module = importlib.import_module(EXPERIMENTS[args.name])
     except ImportError as exc:

@@ -80,7 +80,7 @@ def _run_ray(fn, jobs, progress):
     try:
         import ray
     except ImportError as exc:  # pragma: no cover - depends on the environment
-        raise ValueError("the ray backend needs the 'ray' package: pip install ray") from exc
+        raise ValueError("the ray backend needs the 'ray' package: pip install 'liesvf[cluster]'") from exc
     started = False
     if not ray.is_initialized():
         address = os.environ.get("RAY_ADDRESS")
