@@ -10,8 +10,9 @@ Masses and inertias are the URDF's.
 
 1. the controller reads the measured joint positions ``q`` (MuJoCo's ``qpos``) and returns ``q_dot_cmd``
    (``VelocityController.update``: DLS + null space + limits, as on a real arm);
-2. the joint reference integrates the command, ``q_ref += q_dot_cmd / rate`` (as a velocity interface of a
-   robot driver does);
+2. the joint reference integrates the command, ``q_ref += q_dot_cmd / rate``, kept inside the URDF's joint
+   limits (as the velocity interface of a robot driver does: it never commands past a limit, so the reference
+   cannot wind up against one);
 3. a computed-torque PD with MuJoCo's own model tracks it,
    ``tau = M(q) (w^2 (q_ref - q) + 2 zeta w (q_dot_cmd - q_dot)) + qfrc_bias`` (``qfrc_bias``: gravity and
    Coriolis), clipped to the URDF's effort limits; ``w = 2 pi bandwidth``, ``zeta = 1``: every joint a critically
@@ -219,6 +220,7 @@ def simulate_mujoco(robot, field, q0, *, urdf: str, rate: float = 1000.0, second
     pos_err, rot_err, track, sat = (np.zeros(steps) for _ in range(4))
     faults = []
     q_ref = q0.copy()
+    lim = robot.joint_limits
     k_change = 0
     for k in range(steps):
         t = k * period
@@ -234,7 +236,7 @@ def simulate_mujoco(robot, field, q0, *, urdf: str, rate: float = 1000.0, second
         pos_err[k] = np.linalg.norm(x[:3, 3] - target[:3, 3])
         rot_err[k] = np.linalg.norm(lie.SO3.log(target[:3, :3].T @ x[:3, :3]))
         track[k] = np.abs(q_ref - q).max()
-        q_ref = q_ref + qdot_cmd * period
+        q_ref = np.clip(q_ref + qdot_cmd * period, lim.lower, lim.upper)
         for _ in range(substeps):
             accel[arm.dof_index] = kp * (q_ref - d.qpos[arm.qpos_index]) + kd * (qdot_cmd - d.qvel[arm.dof_index])
             if len(arm.other_dofs):
@@ -247,7 +249,6 @@ def simulate_mujoco(robot, field, q0, *, urdf: str, rate: float = 1000.0, second
             mujoco.mj_step(m, d)
         if d.warning[mujoco.mjtWarning.mjWARN_BADQACC].number > 0 or not np.all(np.isfinite(d.qpos)):
             raise FloatingPointError(f"MuJoCo's simulation became unstable at t = {t:.3f} s")
-    lim = robot.joint_limits
     at_limit = np.any((out["q"] <= lim.lower + 1e-3) | (out["q"] >= lim.upper - 1e-3), axis=1)
     rotvec = lie.SO3.log(pose[:, :3, :3])
     return dict(t=np.arange(steps) * period, q=out["q"], pose=np.concatenate([pose[:, :3, 3], rotvec], axis=1),
