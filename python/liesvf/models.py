@@ -90,7 +90,7 @@ class StableVectorField(nn.Module):
         latent_rates: relative rates ``r [d]`` of the latent axes (positive; scaled so that the slowest is 1):
             ``K = kappa diag(r)`` with the learned ``kappa``. Default: all 1, the paper's ``y_dot = -kappa y``.
             A stable linear system's trajectories enter the target along its slowest axis, so slow rates along
-            one axis of the target frame (e.g. SE2 ``(1, 5, 5)``: x slow, y and the angle fast) make the field
+            one axis of the target frame (e.g. SE2 ``(1, 30, 30)``: x slow, y and the angle fast) make the field
             approach along that axis (a peg into its hole) however the flow is trained.
         latent_speed: None (default) for the paper's latent dynamics; a positive number (the initial value of the
             learned ``v``) for ``y_dot = -sigma(y) K y``, ``sigma = (1 + |K y|^2 / v^2)^-1/2``: the latent speed
