@@ -217,12 +217,17 @@ bool VelocityController::update(const Eigen::Ref<const Eigen::VectorXd>& q, doub
   sigma_min_ = std::sqrt(std::max(eig_.eigenvalues()(0), 0.0));
   solve(q);
 
-  // 1. Lock joints pushing past a position limit and re-solve for the others (each pass locks >= 1 more joint).
+  // 1. Lock joints that would reach or pass a position limit within this period, and re-solve for the others
+  //    (each pass locks >= 1 more joint). Locking before the limit, not only at it: a joint hovering just inside
+  //    (a real or simulated arm's limit is soft) would otherwise make step 3 scale the whole command to ~0 and
+  //    freeze the arm (measured with MuJoCo in the loop, docs/results.md).
+  const double h = params_.period;
   for (int pass = 0; pass < n_; ++pass) {
     bool changed = false;
     for (int i = 0; i < n_; ++i) {
       if (locked_(i)) continue;
-      if ((q(i) >= hi_(i) && qdot_(i) > 0.0) || (q(i) <= lo_(i) && qdot_(i) < 0.0)) {
+      const double next = q(i) + qdot_(i) * h;
+      if ((next >= hi_(i) && qdot_(i) > 0.0) || (next <= lo_(i) && qdot_(i) < 0.0)) {
         locked_(i) = true;
         J_.col(i).setZero();
         ++locked_count_;
@@ -243,7 +248,6 @@ bool VelocityController::update(const Eigen::Ref<const Eigen::VectorXd>& q, doub
     if (a * sv > vel_limit_(i)) sv = vel_limit_(i) / a;
   }
   // 3. Position limits one period ahead: one factor, so no joint crosses its (limit - margin).
-  const double h = params_.period;
   double sp = 1.0;
   for (int i = 0; i < n_; ++i) {
     const double step = sv * qdot_(i) * h;

@@ -353,6 +353,28 @@ TEST(VelocityController, JointAtItsLimitDoesNotMoveFurtherOutAndTheOthersCarryOn
   EXPECT_GT((r.jacobian(q) * s.ctrl.command()).dot(xi), 0.0);  // still makes task progress
 }
 
+TEST(VelocityController, AJointJustInsideItsLimitDoesNotFreezeTheArm) {
+  // A joint a hair inside its limit, pushed outward: step 3 alone would scale the whole command to ~0.
+  const Robot r = kuka();
+  const auto& L = r.limits();
+  ControllerParams p;
+  p.period = 0.005;
+  Vec q = kuka_goal();
+  q(3) = L.lower(3) + 1e-6;
+  Vec qt = q;
+  qt(3) -= 0.3;  // the target lies beyond the limit for this joint
+  qt(1) += 0.2;
+  Rig s(r, r.fk(qt), p);
+  ASSERT_TRUE(s.ctrl.update(q, 0.0));
+  EXPECT_EQ(s.ctrl.command()(3), 0.0);
+  EXPECT_GE(s.ctrl.locked_joints(), 1);
+  EXPECT_GT(s.ctrl.limit_scale(), 0.5);
+  liesvf::Vector6d xi;
+  s.field->twist(r.fk(q), r.fk(qt), xi);
+  const Vec task = r.jacobian(q) * s.ctrl.command();
+  EXPECT_GT(task.dot(xi), 0.1 * xi.squaredNorm());  // real task progress, not a frozen arm
+}
+
 TEST(VelocityController, NoJointCrossesItsLimitWithinOnePeriod) {
   const Robot r = kuka();
   const auto& L = r.limits();
