@@ -11,10 +11,10 @@ Masses and inertias are the URDF's.
 1. the controller reads the measured joint positions ``q`` (MuJoCo's ``qpos``) and returns ``q_dot_cmd``
    (``VelocityController.update``: DLS + null space + limits, as on a real arm);
 2. the joint reference integrates the command, ``q_ref += q_dot_cmd / rate``, kept inside the URDF's joint
-   limits (as the velocity interface of a robot driver does: it never commands past a limit, so the reference
-   cannot wind up against one);
+   limits, and ``q_dot_ref`` is the velocity of that clipped reference (as the velocity interface of a robot
+   driver does: it never commands past a limit, so neither the reference nor its velocity can push against one);
 3. a computed-torque PD with MuJoCo's own model tracks it,
-   ``tau = M(q) (w^2 (q_ref - q) + 2 zeta w (q_dot_cmd - q_dot)) + qfrc_bias`` (``qfrc_bias``: gravity and
+   ``tau = M(q) (w^2 (q_ref - q) + 2 zeta w (q_dot_ref - q_dot)) + qfrc_bias`` (``qfrc_bias``: gravity and
    Coriolis), clipped to the URDF's effort limits; ``w = 2 pi bandwidth``, ``zeta = 1``: every joint a critically
    damped second-order system of that bandwidth, as a well-tuned joint driver. Joints outside the controlled chain
    (e.g. gripper fingers) are held where they start by the same law. MuJoCo integrates steps of at most
@@ -184,8 +184,9 @@ def simulate_mujoco(robot, field, q0, *, urdf: str, rate: float = 1000.0, second
     Returns the keys of :func:`liesvf.control.simulate` (one row per control period, measured before its
     command: ``t, q, pose`` (xyz + rotation vector), ``command, position_error, rotation_error, fault, target``)
     plus ``q_ref`` (the integrated command), ``tracking_error`` (``|q_ref - q|_inf``, rad), ``torque_saturated``
-    (an effort limit clipped the PD torque), ``at_limit`` (a chain joint within 1e-3 rad of its URDF limit) and
-    ``info`` (the physics settings)."""
+    (an effort limit clipped the PD torque), ``at_limit`` (a chain joint within 1e-3 rad of its URDF limit),
+    ``contact`` (MuJoCo found a contact: the arm's collision shapes touch each other) and ``info`` (the physics
+    settings)."""
     from . import _core
     from . import lie
 
@@ -217,7 +218,7 @@ def simulate_mujoco(robot, field, q0, *, urdf: str, rate: float = 1000.0, second
     out = {k: np.zeros((steps, n)) for k in ("q", "q_ref", "command")}
     pose = np.zeros((steps, 4, 4))
     targets = np.zeros((steps, 4, 4))
-    pos_err, rot_err, track, sat = (np.zeros(steps) for _ in range(4))
+    pos_err, rot_err, track, sat, contact = (np.zeros(steps) for _ in range(5))
     faults = []
     q_ref = q0.copy()
     lim = robot.joint_limits
@@ -236,9 +237,11 @@ def simulate_mujoco(robot, field, q0, *, urdf: str, rate: float = 1000.0, second
         pos_err[k] = np.linalg.norm(x[:3, 3] - target[:3, 3])
         rot_err[k] = np.linalg.norm(lie.SO3.log(target[:3, :3].T @ x[:3, :3]))
         track[k] = np.abs(q_ref - q).max()
-        q_ref = np.clip(q_ref + qdot_cmd * period, lim.lower, lim.upper)
+        q_next = np.clip(q_ref + qdot_cmd * period, lim.lower, lim.upper)
+        qdot_ref = (q_next - q_ref) / period            # the velocity the driver really commands (0 at a limit)
+        q_ref = q_next
         for _ in range(substeps):
-            accel[arm.dof_index] = kp * (q_ref - d.qpos[arm.qpos_index]) + kd * (qdot_cmd - d.qvel[arm.dof_index])
+            accel[arm.dof_index] = kp * (q_ref - d.qpos[arm.qpos_index]) + kd * (qdot_ref - d.qvel[arm.dof_index])
             if len(arm.other_dofs):
                 accel[arm.other_dofs] = kp * (held - d.qpos[arm.other_qpos]) - kd * d.qvel[arm.other_dofs]
             mujoco.mj_mulM(m, d, tau_pd, accel)
@@ -247,6 +250,7 @@ def simulate_mujoco(robot, field, q0, *, urdf: str, rate: float = 1000.0, second
             sat[k] = sat[k] or bool(np.any(clipped != tau))
             d.qfrc_applied[:] = clipped
             mujoco.mj_step(m, d)
+            contact[k] = contact[k] or d.ncon > 0
         if d.warning[mujoco.mjtWarning.mjWARN_BADQACC].number > 0 or not np.all(np.isfinite(d.qpos)):
             raise FloatingPointError(f"MuJoCo's simulation became unstable at t = {t:.3f} s")
     at_limit = np.any((out["q"] <= lim.lower + 1e-3) | (out["q"] >= lim.upper - 1e-3), axis=1)
@@ -254,7 +258,7 @@ def simulate_mujoco(robot, field, q0, *, urdf: str, rate: float = 1000.0, second
     return dict(t=np.arange(steps) * period, q=out["q"], pose=np.concatenate([pose[:, :3, 3], rotvec], axis=1),
                 command=out["command"], position_error=pos_err, rotation_error=rot_err,
                 fault=np.asarray(faults, dtype=str), target=targets, q_ref=out["q_ref"], tracking_error=track,
-                torque_saturated=sat.astype(bool), at_limit=at_limit,
+                torque_saturated=sat.astype(bool), at_limit=at_limit, contact=contact.astype(bool),
                 info=dict(bandwidth_hz=params.bandwidth, substeps=substeps, timestep=m.opt.timestep,
                           gravity=m.opt.gravity.tolist(), contacts_at_end=int(d.ncon)))
 

@@ -67,7 +67,7 @@ def run_start(robot, field, start: dict, sim: str, rate: float, seconds: float, 
     rec["periods_at_limit"] = int(at_limit.sum())
     if sim == "mujoco":
         rec.update(tracking_error_max=float(tr["tracking_error"].max()),
-                   periods_saturated=int(tr["torque_saturated"].sum()))
+                   periods_saturated=int(tr["torque_saturated"].sum()), periods_in_contact=int(tr["contact"].sum()))
     if start["set"] == "moving_target":
         moving = (tr["t"] >= MOVE_START) & (tr["t"] <= MOVE_END)
         rec.update(lag_position_mean=float(tr["position_error"][moving].mean()),
@@ -92,7 +92,8 @@ def summarize(records: List[dict]) -> List[dict]:
                    "starts_touching_a_limit": sum(r["periods_at_limit"] > 0 for r in rs)}
             if sim == "mujoco":
                 row.update(tracking_error_max=max(r["tracking_error_max"] for r in rs),
-                           starts_saturating=sum(r["periods_saturated"] > 0 for r in rs))
+                           starts_saturating=sum(r["periods_saturated"] > 0 for r in rs),
+                           starts_with_self_contact=sum(r["periods_in_contact"] > 0 for r in rs))
             if s == "moving_target":
                 row.update(lag_position_mean=float(np.mean([r["lag_position_mean"] for r in rs])),
                            lag_position_max=float(np.max([r["lag_position_max"] for r in rs])),
@@ -103,14 +104,16 @@ def summarize(records: List[dict]) -> List[dict]:
 
 def markdown(rows: List[dict]) -> str:
     lines = ["| start set | simulator | success | median final error (m, rad) | joint tracking error max (rad) "
-             "| starts touching a joint limit | moving target: lag mean / max (m), rotation mean (rad) |",
-             "|---|---|---|---|---|---|---|"]
+             "| starts touching a joint limit | starts with self-contact | moving target: lag mean / max (m), "
+             "rotation mean (rad) |",
+             "|---|---|---|---|---|---|---|---|"]
     for r in rows:
         lag = (f"{r['lag_position_mean']:.3f} / {r['lag_position_max']:.3f}, {r['lag_rotation_mean']:.3f}"
                if "lag_position_mean" in r else "")
         lines.append(f"| {r['set']} | {r['sim']} | {r['success']}/{r['starts']} | "
                      f"{r['median_final_position_error']:.1e}, {r['median_final_rotation_error']:.1e} | "
-                     f"{r.get('tracking_error_max', float('nan')):.1e} | {r['starts_touching_a_limit']} | {lag} |"
+                     f"{r.get('tracking_error_max', float('nan')):.1e} | {r['starts_touching_a_limit']} | "
+                     f"{r.get('starts_with_self_contact', '—')} | {lag} |"
                      .replace("| nan |", "| — |"))
     return "\n".join(lines) + "\n"
 
