@@ -95,7 +95,9 @@ QUICK = dict(iterations=400, batch_size=256, lr=2e-2, hidden=32, layers=2, flow_
              rff_blocks=6, features=64, lengthscale=0.3, starts=1000, horizon=60.0, audit_dt=0.02, tol=1e-2,
              flow="spline", spline_layers=10, spline_bins=16, spline_log_slope=1.0, spline_lipschitz=5.0,
              spline_lr=5e-3, theta_max=THETA_MAX, speed_factor=0.0)
-FULL = dict(QUICK, iterations=1500, starts=2000)
+#: ``spline_lipschitz`` per budget, each chosen on the four tuning shapes at its own budget: 5 at the quick one
+#: (beat 2 and 10), 10 at the full one (mean MSE 0.097 vs 0.109 for 5, 0.133 for 20; docs/results.md).
+FULL = dict(QUICK, iterations=1500, starts=2000, spline_lipschitz=10.0)
 
 #: StableVectorField's spline-flow arguments a settings dict may carry.
 SPLINE_KEYS = ("spline_layers", "spline_bins", "spline_log_slope", "spline_lipschitz")
