@@ -333,36 +333,19 @@ TEST(VelocityController, JointSpeedLimitScalesTheWholeCommand) {
   EXPECT_LT(lim.ctrl.limit_scale(), 1.0);
 }
 
-TEST(VelocityController, JointAtItsLimitDoesNotMoveFurtherOutAndTheOthersCarryOn) {
+// Joint R_EB `offset` inside its lower limit (+ margin), the target beyond that limit for it: the joint is locked
+// (no further out), the others carry on with real task progress, and the one-factor position scaling does not
+// freeze the arm (a joint a hair inside used to scale the whole command to ~0).
+void expect_locked_and_progressing(double margin, double offset) {
   const Robot r = kuka();
   const auto& L = r.limits();
   ControllerParams p;
-  p.position_margin = 0.01;
+  p.position_margin = margin;
   p.period = 0.004;
   Vec q = kuka_goal();
-  q(3) = L.lower(3) + p.position_margin;  // at the margin (R_EB)
+  q(3) = L.lower(3) + margin + offset;
   Vec qt = q;
-  qt(3) -= 0.3;  // the target lies beyond the limit for this joint
-  qt(1) += 0.2;
-  Rig s(r, r.fk(qt), p);
-  ASSERT_TRUE(s.ctrl.update(q, 0.0));
-  EXPECT_EQ(s.ctrl.command()(3), 0.0);
-  EXPECT_GE(s.ctrl.locked_joints(), 1);
-  liesvf::Vector6d xi;
-  s.field->twist(r.fk(q), r.fk(qt), xi);
-  EXPECT_GT((r.jacobian(q) * s.ctrl.command()).dot(xi), 0.0);  // still makes task progress
-}
-
-TEST(VelocityController, AJointJustInsideItsLimitDoesNotFreezeTheArm) {
-  // A joint a hair inside its limit, pushed outward: step 3 alone would scale the whole command to ~0.
-  const Robot r = kuka();
-  const auto& L = r.limits();
-  ControllerParams p;
-  p.period = 0.005;
-  Vec q = kuka_goal();
-  q(3) = L.lower(3) + 1e-6;
-  Vec qt = q;
-  qt(3) -= 0.3;  // the target lies beyond the limit for this joint
+  qt(3) -= 0.3;
   qt(1) += 0.2;
   Rig s(r, r.fk(qt), p);
   ASSERT_TRUE(s.ctrl.update(q, 0.0));
@@ -371,9 +354,14 @@ TEST(VelocityController, AJointJustInsideItsLimitDoesNotFreezeTheArm) {
   EXPECT_GT(s.ctrl.limit_scale(), 0.5);
   liesvf::Vector6d xi;
   s.field->twist(r.fk(q), r.fk(qt), xi);
-  const Vec task = r.jacobian(q) * s.ctrl.command();
-  EXPECT_GT(task.dot(xi), 0.1 * xi.squaredNorm());  // real task progress, not a frozen arm
+  EXPECT_GT((r.jacobian(q) * s.ctrl.command()).dot(xi), 0.1 * xi.squaredNorm());
 }
+
+TEST(VelocityController, JointAtItsLimitDoesNotMoveFurtherOutAndTheOthersCarryOn) {
+  expect_locked_and_progressing(0.01, 0.0);
+}
+
+TEST(VelocityController, AJointJustInsideItsLimitDoesNotFreezeTheArm) { expect_locked_and_progressing(0.0, 1e-6); }
 
 TEST(VelocityController, NoJointCrossesItsLimitWithinOnePeriod) {
   const Robot r = kuka();
