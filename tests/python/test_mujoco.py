@@ -1,7 +1,6 @@
 """MuJoCo in the loop (liesvf.mujoco_sim): what liesvf.Robot reads from a URDF against MuJoCo's own forward
 kinematics and Jacobian of the same model (the paper's KUKA arm and the Franka Panda of example-robot-data), and
 the C++ controller closing the loop on MuJoCo's dynamics with gravity on."""
-import importlib.metadata
 import os
 from pathlib import Path
 
@@ -19,16 +18,17 @@ ROOT = Path(__file__).resolve().parents[2]
 KUKA = str(ROOT / "urdf" / "kuka_lwr4.urdf")
 
 
-def panda_urdf():
+def robot_model(name):
+    from liesvf.extras import MissingDependency
+    from liesvf.robots import model
+
     try:
-        dist = importlib.metadata.distribution("example-robot-data")
-    except importlib.metadata.PackageNotFoundError:
+        return model(name)
+    except MissingDependency:
         pytest.skip("example-robot-data is not installed")
-    return str(dist.locate_file("cmeel.prefix/share/example-robot-data/robots/panda_description/urdf/panda.urdf"))
 
 
-ROBOTS = {"kuka": lambda: (KUKA, "world", "R_endeffector_link"),
-          "panda": lambda: (panda_urdf(), "panda_link0", "panda_hand_tcp")}
+ROBOTS = {"kuka": lambda: robot_model("kuka"), "panda": lambda: robot_model("panda")}
 
 
 @pytest.mark.parametrize("name", list(ROBOTS))
@@ -41,6 +41,11 @@ def test_forward_kinematics_and_jacobian_match_mujoco(name):
     for q in rng.uniform(lim.lower, lim.upper, size=(25, robot.dof)):
         np.testing.assert_allclose(arm.fk(q), robot.fk(q), atol=1e-12)
         np.testing.assert_allclose(arm.jacobian(q), robot.jacobian(q), atol=1e-12)
+    # and the joint limits liesvf reads are MuJoCo's ranges of the same joints
+    rng_mj = np.array([arm.model.joint(j).range for j in robot.joint_names])
+    np.testing.assert_allclose(rng_mj[:, 0], lim.lower, atol=1e-9)
+    np.testing.assert_allclose(rng_mj[:, 1], lim.upper, atol=1e-9)
+    assert arm.model.jnt_limited[[arm.model.joint(j).id for j in robot.joint_names]].all()
 
 
 def test_meshes_are_replaced_by_simple_shapes(tmp_path):
