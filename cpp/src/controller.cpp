@@ -217,16 +217,18 @@ bool VelocityController::update(const Eigen::Ref<const Eigen::VectorXd>& q, doub
   sigma_min_ = std::sqrt(std::max(eig_.eigenvalues()(0), 0.0));
   solve(q);
 
-  // 1. Lock joints that would reach or pass a position limit within this period, and re-solve for the others
-  //    (each pass locks >= 1 more joint). Locking before the limit, not only at it: a joint hovering just inside
-  //    (a real or simulated arm's limit is soft) would otherwise make step 3 scale the whole command to ~0 and
-  //    freeze the arm (measured with MuJoCo in the loop, docs/results.md).
+  // 1. Lock joints that would reach or pass a position limit within this period (moving at most at their speed
+  //    limit, as step 2 guarantees), and re-solve for the others (each pass locks >= 1 more joint). Locking
+  //    before the limit, not only at it: a joint hovering just inside (a real or simulated arm's limit is soft)
+  //    would otherwise make step 3 scale the whole command to ~0 and freeze the arm (measured with MuJoCo in the
+  //    loop, docs/results.md). So a locked joint stops within one period's travel at its speed limit of its limit,
+  //    and step 3 only binds for a joint already past it.
   const double h = params_.period;
   for (int pass = 0; pass < n_; ++pass) {
     bool changed = false;
     for (int i = 0; i < n_; ++i) {
       if (locked_(i)) continue;
-      const double next = q(i) + qdot_(i) * h;
+      const double next = q(i) + std::copysign(std::min(std::abs(qdot_(i)), vel_limit_(i)), qdot_(i)) * h;
       if ((next >= hi_(i) && qdot_(i) > 0.0) || (next <= lo_(i) && qdot_(i) < 0.0)) {
         locked_(i) = true;
         J_.col(i).setZero();

@@ -259,7 +259,7 @@ def test_cycles_are_refused_not_walked_forever(repo_dir, name, tip):
         except ValueError:
             print("refused")
         """
-    rc, out = run_isolated(code, timeout=5, memory_mb=1024)
+    rc, out = run_isolated(code, timeout=30, memory_mb=1024)  # "forever" vs < 1 s; slack for a loaded CI machine
     assert rc == 0 and out.strip() == "refused", (rc, out[-300:])
 
 

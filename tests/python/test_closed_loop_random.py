@@ -61,7 +61,9 @@ def test_random_starts_every_failure_is_explained_by_the_arm(statistic, tmp_path
         twist = np.r_[-(X[:3, 3] - H[:3, 3]), -H[:3, :3] @ pin.log3(H[:3, :3].T @ X[:3, :3])]
         tool_speed = np.linalg.norm(J @ cmd)
         if cls == "joint_limit":
-            at_limit = (q - lo < 1e-9) | (hi - q < 1e-9)
+            # the controller locks a joint within one period's travel at its speed limit of the position limit
+            reach = robot.joint_limits.velocity / RATE + 1e-9
+            at_limit = (q - lo < reach) | (hi - q < reach)
             ok = at_limit.any() and tool_speed < 0.05 * np.linalg.norm(twist)
         elif cls == "singularity":
             ok = np.linalg.svd(J, compute_uv=False)[-1] < 0.05
@@ -86,14 +88,16 @@ def test_random_starts_every_failure_is_explained_by_the_arm(statistic, tmp_path
 
 
 def test_failure_classes_match_the_controllers_state(statistic):
-    """The classifier's evidence: a joint-limit failure has a joint exactly at its limit that the controller
-    locked; a success ends without a fault."""
+    """The classifier's evidence: a joint-limit failure has a joint within one period's travel at its speed limit
+    of its position limit (where the controller locks it) that the controller locked; a success ends without a
+    fault."""
     task, robot, model, runs = statistic
     lo, hi = robot.joint_limits.lower, robot.joint_limits.upper
+    reach = robot.joint_limits.velocity / RATE + 1e-9
     for q0, tr, diag, cls in runs:
         if cls == "joint_limit":
             q = tr["q"][-1]
-            assert np.any((q - lo < 1e-9) | (hi - q < 1e-9))
+            assert np.any((q - lo < reach) | (hi - q < reach))
             assert diag["locked"][-1] >= 1
         if cls is None:
             assert tr["fault"][-1] == "none"

@@ -17,9 +17,10 @@
 // Null space: qdot += z - J^+ J z, z = k_null (q_home - q) (N = I - J^+ J, exact when undamped).
 //
 // Limits, in this order, after the inverse:
-//  1. a joint whose command would take it to or past a position limit (minus the margin) within one period is
-//     locked: its Jacobian column and null-space entry are zeroed and the inverse is solved again for the other
-//     joints (locked before the limit, so a joint hovering just inside a soft limit cannot freeze the arm in 3.);
+//  1. a joint whose command (at most its speed limit) would take it to or past a position limit (minus the
+//     margin) within one period is locked: its Jacobian column and null-space entry are zeroed and the inverse is
+//     solved again for the other joints (locked before the limit, within one period's travel of it, so a joint
+//     hovering just inside a soft limit cannot freeze the arm in 3.);
 //  2. joint velocity limits: the whole command is scaled (direction kept) so that |qdot_i| <= scale * limit_i;
 //  3. position limits: the whole command is scaled so that no joint crosses (limit - margin) within one period.
 //

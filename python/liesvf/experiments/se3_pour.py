@@ -475,7 +475,7 @@ def classify(robot, traj: dict, diag: dict, singular_threshold: float = 0.05) ->
     """None for a success, else the first FAILURE_CLASSES entry that explains the end of the run.
 
     Over the diagnostic window (the last rows): fault: the controller faulted; joint_limit: a joint is locked at
-    its position limit (at the limit with the command pushing outward) at the end; singularity: the Jacobian's
+    its position limit (within one period's travel of it, with the command pushing outward) at the end; singularity: the Jacobian's
     smallest singular value stays below the damping threshold; field_equilibrium: the field itself has (almost)
     stopped away from the target (its rate |twist| / error < 0.01 /s, both for position and rotation);
     field_discontinuity: the twist keeps reversing (cos < 0 between consecutive rows in > 20 % of the window);
