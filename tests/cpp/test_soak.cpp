@@ -23,6 +23,21 @@
 #include "liesvf/sim.hpp"
 #include "liesvf/vector_field.hpp"
 
+
+// The per-update CPU-time budget: 1 ms for an optimised build; sanitizer instrumentation (ASan/TSan, the hardening
+// step) makes the same code ~3x slower, so the budget scales there and the count bound stays.
+#if defined(__SANITIZE_ADDRESS__) || defined(__SANITIZE_THREAD__)
+constexpr double kBudgetUs = 3000.0;
+#elif defined(__has_feature)
+#if __has_feature(address_sanitizer) || __has_feature(thread_sanitizer)
+constexpr double kBudgetUs = 3000.0;
+#else
+constexpr double kBudgetUs = 1000.0;
+#endif
+#else
+constexpr double kBudgetUs = 1000.0;
+#endif
+
 namespace {
 
 long resident_kib() {
@@ -126,7 +141,8 @@ TEST(Soak, LearnedFieldMovingTargetAndPushes) {
   std::sort(cost.begin(), cost.end());
   const double p50 = cost[cost.size() / 2], p99 = cost[cost.size() * 99 / 100], worst = cost.back();
   const double p9999 = cost[cost.size() * 9999 / 10000];
-  const long over_1ms = static_cast<long>(cost.end() - std::upper_bound(cost.begin(), cost.end(), 1000.0f));
+  const long over_1ms =
+      static_cast<long>(cost.end() - std::upper_bound(cost.begin(), cost.end(), static_cast<float>(kBudgetUs)));
   const double worst_pos = *std::max_element(converged_pos.begin(), converged_pos.end());
   const double worst_rot = *std::max_element(converged_rot.begin(), converged_rot.end());
   std::printf("[soak] %ld targets stopped by a joint limit\n", limited_epochs);
@@ -151,7 +167,7 @@ TEST(Soak, LearnedFieldMovingTargetAndPushes) {
   // kernel work charged to the thread (a page fault that compacts memory for a huge page, an interrupt), which
   // reached 46 ms once in 10^6 steps on a loaded VM, while the code's own work per update is fixed (no
   // allocation, no data-dependent loops beyond the chain).
-  std::printf("[soak] update() CPU time p99.99 %.1f us; %ld updates over 1 ms\n", p9999, over_1ms);
-  EXPECT_LT(p9999, 1000.0) << "the 99.99th percentile of update() exceeds 1 ms of CPU time";
-  EXPECT_LE(over_1ms, std::max(10L, steps / 100000)) << "more than 1 in 10^5 updates over 1 ms of CPU time";
+  std::printf("[soak] update() CPU time p99.99 %.1f us; %ld updates over %.0f us\n", p9999, over_1ms, kBudgetUs);
+  EXPECT_LT(p9999, kBudgetUs) << "the 99.99th percentile of update() exceeds its CPU-time budget";
+  EXPECT_LE(over_1ms, std::max(10L, steps / 100000)) << "more than 1 in 10^5 updates over the CPU-time budget";
 }
