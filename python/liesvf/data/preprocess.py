@@ -31,7 +31,7 @@ from typing import List, Optional, Sequence
 import numpy as np
 
 from .. import lie
-from ..groups import POSE_SHAPE, check_group
+from ..groups import POSE_SHAPE, POSITION_DIM, check_group
 from .demonstrations import Demonstrations, step_velocity
 
 
@@ -101,11 +101,12 @@ def check_time(t: np.ndarray, source: str) -> None:
 
 
 def has_translation(group: str) -> bool:
-    return group in ("SE2", "SE3")
+    return POSITION_DIM[group] > 0
 
 
 def _rotation_dim(group: str) -> int:
-    return 2 if group in ("SO2", "SE2") else 3
+    """Rows of the rotation block: the position dimension for SE(n), the matrix size for SO(n)."""
+    return POSITION_DIM[group] or POSE_SHAPE[group][0]
 
 
 def scale_positions(group: str, poses: np.ndarray, scale: float) -> np.ndarray:
@@ -166,7 +167,7 @@ STILL_LINEAR, STILL_ANGULAR = 1e-3, 1e-2
 def moving(group: str, v: np.ndarray, fraction: float) -> np.ndarray:
     """Which steps of the velocities ``v [N, m]`` move: a part's speed (linear, angular) above ``fraction`` of
     that part's peak, for the parts whose peak is above the ``STILL_*`` floor."""
-    n_lin = {"SE2": 2, "SE3": 3}.get(group, 0)
+    n_lin = POSITION_DIM[group]
     parts = [(v[:, :n_lin], STILL_LINEAR)] if n_lin else []
     parts.append((v[:, n_lin:], STILL_ANGULAR))
     out = np.zeros(len(v), dtype=bool)
