@@ -55,6 +55,17 @@ def test_collision_matches_shapely(rng):
     assert all(not E._scalar_validity(0.05)(x) for x in q[ours])
 
 
+def test_import_solves_nothing(repo_dir):
+    # The goal and the insertion path are inverse-kinematics solves: computed on first use, not at import.
+    import subprocess
+    import sys
+
+    code = ("import liesvf.experiments.se2_peg as E; assert E._solved_goal.cache_info().currsize == 0; "
+            "assert E._insertion.cache_info().currsize == 0; q = E.GOAL_Q; q[0] = 99.0; "
+            "assert E.GOAL_Q[0] != 99.0 and E._solved_goal.cache_info().currsize == 1")
+    subprocess.run([sys.executable, "-c", code], check=True, env=dict(os.environ))
+
+
 def test_goal_is_in_the_hole():
     x, y, yaw = E.tool_se2(E.GOAL_Q)
     assert (x, y, yaw) == pytest.approx((E.GOAL_TIP[0], E.GOAL_TIP[1], 0.0), abs=1e-12)

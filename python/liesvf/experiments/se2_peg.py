@@ -59,6 +59,7 @@ Writes ``out/results.json``, ``out/results.md`` and PNG plots (success vs data, 
 """
 from __future__ import annotations
 
+import functools
 import logging
 import math
 import os
@@ -85,7 +86,6 @@ BOXES = np.array([[1.6, -2.0, 2.0, 2.0],
 GOAL_TIP = np.array([1.54, 0.0])
 GOAL_YAW = 0.0
 #: Found by :func:`solve_goal` (from a seed picked for joints well inside their limits); tested.
-GOAL_Q = None   # filled in below
 
 PLAN_MARGIN = 0.02        # m: the insertion keeps every capsule this far from the wall (evaluation: 0)
 APPROACH_MARGIN = 0.15    # m: the planned part (start -> APPROACH_Q) keeps this far from the wall
@@ -281,21 +281,40 @@ def solve_goal(seed_q=(0.07, -0.9, -0.83, -0.19, 0.16), iterations: int = 200, t
     return q
 
 
-GOAL_Q = solve_goal()
+@functools.lru_cache(maxsize=None)
+def _solved_goal() -> np.ndarray:
+    """GOAL_Q, solved once on first use (not at import)."""
+    return solve_goal()
 
 
 def insertion_path(n: int = 60) -> np.ndarray:
     """``[n, 5]``: the tool moving straight along +x (y = 0, yaw = 0) from APPROACH_TIP into the hole to GOAL_TIP
     (IK continued from GOAL_Q backwards, so the posture changes smoothly; the last row is GOAL_Q)."""
     xs = np.linspace(GOAL_TIP[0], APPROACH_TIP[0], n)
-    qs = [GOAL_Q.copy()]
+    qs = [_goal_q()]
     for x in xs[1:]:
         qs.append(solve_goal(qs[-1], iterations=50, tip=np.array([x, GOAL_TIP[1]])))
     return np.array(qs[::-1])
 
 
-INSERTION = insertion_path()
-APPROACH_Q = INSERTION[0]
+@functools.lru_cache(maxsize=None)
+def _insertion() -> np.ndarray:
+    return insertion_path()
+
+
+def _goal_q() -> np.ndarray:
+    return _solved_goal().copy()
+
+
+#: The module constants that cost an inverse-kinematics solve, computed on first access (PEP 562), so that
+#: importing the experiment (the CLI, the tests' collection) does no work.
+_LAZY = {"GOAL_Q": _goal_q, "INSERTION": lambda: _insertion().copy(), "APPROACH_Q": lambda: _insertion()[0].copy()}
+
+
+def __getattr__(name):
+    if name in _LAZY:
+        return _LAZY[name]()
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 # ----------------------------------------------------------------------------------------------------------------
@@ -398,7 +417,7 @@ def plan_one(q0: np.ndarray, timeout: float = 5.0) -> Optional[np.ndarray]:
     si.setStateValidityCheckingResolution(0.002)   # of the space's extent (~10 rad): 0.02 rad per check
     start, goal = space.allocState(), space.allocState()
     for i in range(5):
-        start[i], goal[i] = float(q0[i]), float(APPROACH_Q[i])
+        start[i], goal[i] = float(q0[i]), float(_insertion()[0][i])
     ss.setStartAndGoalStates(start, goal)
     ss.setPlanner(og.RRTConnect(si))
     if not ss.solve(timeout) or not ss.haveExactSolutionPath():
@@ -408,7 +427,7 @@ def plan_one(q0: np.ndarray, timeout: float = 5.0) -> Optional[np.ndarray]:
     path = np.array([[p.getState(k)[i] for i in range(5)] for k in range(p.getStateCount())])
     # the planned approach, then the straight insertion: smoothed together (the insertion stays straight where
     # the smoothing would bring the tool closer than PLAN_MARGIN to the wall)
-    dense = _resample(np.concatenate([path, INSERTION[1:]]), 0.005)
+    dense = _resample(np.concatenate([path, _insertion()[1:]]), 0.005)
     if np.any(clearance(dense) <= PLAN_MARGIN):     # OMPL checks motions at 0.02 rad: check the dense path
         return None
     smooth = _smooth(dense)
@@ -468,9 +487,9 @@ def save_demonstrations(path: str, planned: dict) -> None:
 
     def write(tmp):
         with open(tmp, "wb") as f:
-            np.savez_compressed(f, q=q, lengths=lengths, dt=np.float64(DEMO_DT), goal_q=GOAL_Q,
+            np.savez_compressed(f, q=q, lengths=lengths, dt=np.float64(DEMO_DT), goal_q=_goal_q(),
                                 plan_margin=np.float64(PLAN_MARGIN), start_shrink=np.float64(START_SHRINK),
-                                approach_q=APPROACH_Q, approach_margin=np.float64(APPROACH_MARGIN),
+                                approach_q=_insertion()[0], approach_margin=np.float64(APPROACH_MARGIN),
                                 starts=planned["starts"], failures=np.int64(planned["failures"]),
                                 seconds=np.float64(planned["seconds"]), seed=np.int64(planned["seed"]))
 
@@ -493,8 +512,8 @@ def load_demonstrations(n: int, path: Optional[str] = None, plan: bool = False) 
         log.warning("se2-peg: PLANNING %d demonstrations with OMPL RRT-Connect (no cache at %s)", n, path)
         save_demonstrations(path, plan_demonstrations(n))
     with np.load(path) as z:
-        if not (np.allclose(z["goal_q"], GOAL_Q, atol=1e-9) and "approach_q" in z.files
-                and np.allclose(z["approach_q"], APPROACH_Q, atol=1e-9)
+        if not (np.allclose(z["goal_q"], _goal_q(), atol=1e-9) and "approach_q" in z.files
+                and np.allclose(z["approach_q"], _insertion()[0], atol=1e-9)
                 and float(z["approach_margin"]) == APPROACH_MARGIN
                 and float(z["plan_margin"]) == PLAN_MARGIN and float(z["start_shrink"]) == START_SHRINK):
             raise ValueError(f"{path} was planned for another goal, margin or start region: plan again")
@@ -515,7 +534,7 @@ def se2_demonstrations(q_trajs: Sequence[np.ndarray], dt: float):
 # the baselines
 def goal_pose() -> np.ndarray:
     """The target of the SE(2) fields: the tool pose at GOAL_Q, 3x3."""
-    return se2_matrix(tool_se2(GOAL_Q))
+    return se2_matrix(tool_se2(_goal_q()))
 
 
 class ChartMLP(nn.Module):
@@ -551,7 +570,7 @@ class JointSpaceField(nn.Module):
         super().__init__()
         from ..baselines import _Coupling, _MLPConditioner
 
-        self.register_buffer("goal", torch.as_tensor(GOAL_Q if goal_q is None else goal_q, dtype=torch.float64))
+        self.register_buffer("goal", torch.as_tensor(_goal_q() if goal_q is None else goal_q, dtype=torch.float64))
         self.register_buffer("scale", torch.as_tensor((Q_UPPER - Q_LOWER) / 2, dtype=torch.float64))
         d = 5
         layers_ = []
@@ -728,7 +747,7 @@ def run_job(model: str, seed: int, percent: float, n_demos: int, n_starts: int, 
 
     t0 = time.perf_counter()
     robot = planar_robot()
-    params = dict(CONTROLLER, home=GOAL_Q)
+    params = dict(CONTROLLER, home=_goal_q())
     if model in ("ours", "prior"):
         from ..control import simulate
         from ..field import VectorField
@@ -846,7 +865,7 @@ def plot(results: dict, out: str) -> List[str]:
             ok = recs[p["index"]]["success"]
             ax.plot(*np.asarray(p["xy"]).T, color="tab:green" if ok else "tab:purple", lw=0.9)
             ax.plot(*np.asarray(p["xy"])[0], "o", color="k", ms=2)
-        arm = joint_points(GOAL_Q)
+        arm = joint_points(_goal_q())
         ax.plot(arm[:, 0], arm[:, 1], "-o", color="k", lw=1.5, ms=2)
         ax.set_xlim(-2.4, 2.1)
         ax.set_ylim(-2.4, 2.4)
@@ -887,9 +906,9 @@ def run(out: str, quick: bool = False, shapes: Optional[List[str]] = None, seeds
     summary = summarize_records(records, models, cfg["percentages"], int(seeds))
     demo_paths = [tool_se2(q[::10])[:, :2].tolist() for q in data["q"][:60]]
     results = {"experiment": "se2-peg", "quick": bool(quick), "seeds": int(seeds), "settings": cfg,
-               "goal_q": GOAL_Q.tolist(), "goal_tip": GOAL_TIP.tolist(), "success_position": SUCCESS_POSITION,
+               "goal_q": _goal_q().tolist(), "goal_tip": GOAL_TIP.tolist(), "success_position": SUCCESS_POSITION,
                "success_yaw": SUCCESS_YAW, "plan_margin": PLAN_MARGIN,
-               "controller": {"home": GOAL_Q.tolist(), "nullspace_gain": CONTROLLER["nullspace_gain"]},
+               "controller": {"home": _goal_q().tolist(), "nullspace_gain": CONTROLLER["nullspace_gain"]},
                "demonstrations": {"path": data["path"], "cached": data["cached"],
                                   "planned_seconds": data["planned_seconds"]},
                "wall_seconds": wall, "environment": environment(), "summary": summary, "records": records,
