@@ -44,7 +44,9 @@ if(LIESVF_TSAN)
 endif()
 
 # --- the library -------------------------------------------------------------------------------
-file(GLOB LIESVF_SOURCES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/cpp/src/*.cpp)
+# cpp/src/field (the learned fields: chart, flows, loader, evaluator, SIMD kernels, task-space adapters),
+# cpp/src/control (robot, controller, rate loop, simulator), cpp/src/version.cpp; the Lie groups are header-only.
+file(GLOB_RECURSE LIESVF_SOURCES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/cpp/src/*.cpp)
 add_library(liesvf ${LIESVF_SOURCES})
 add_library(liesvf::liesvf ALIAS liesvf)
 find_library(OROCOS_KDL_LIBRARY NAMES orocos-kdl REQUIRED)
@@ -93,10 +95,16 @@ if(NOT SKBUILD)
     enable_testing()
     find_package(GTest REQUIRED)
     include(GoogleTest)
-    file(GLOB LIESVF_TEST_SOURCES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/tests/cpp/test_*.cpp)
+    # One executable per test file, named by its stem (tests/cpp/{lie,field,control}/test_*.cpp and the cross-layer
+    # tests/cpp/test_*.cpp): stems must be unique. The shared helpers (alloc_counter.hpp, ...) are in tests/cpp.
+    file(GLOB_RECURSE LIESVF_TEST_SOURCES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/tests/cpp/test_*.cpp)
     foreach(test_src ${LIESVF_TEST_SOURCES})
       get_filename_component(test_name ${test_src} NAME_WE)
+      if(TARGET ${test_name})
+        message(FATAL_ERROR "two test files have the stem ${test_name} (one executable per stem): ${test_src}")
+      endif()
       add_executable(${test_name} ${test_src})
+      target_include_directories(${test_name} PRIVATE ${PROJECT_SOURCE_DIR}/tests/cpp)
       target_link_libraries(${test_name} PRIVATE liesvf GTest::gtest GTest::gtest_main nlohmann_json::nlohmann_json)
       target_compile_definitions(${test_name} PRIVATE
         LIESVF_SOURCE_DIR="${PROJECT_SOURCE_DIR}" LIESVF_TEST_DATA_DIR="${PROJECT_SOURCE_DIR}/tests/data")
@@ -106,7 +114,7 @@ if(NOT SKBUILD)
 
   if(LIESVF_BENCHMARKS)
     find_package(benchmark REQUIRED)
-    file(GLOB LIESVF_BENCH_SOURCES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/benchmarks/cpp/bench_*.cpp)
+    file(GLOB_RECURSE LIESVF_BENCH_SOURCES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/benchmarks/cpp/bench_*.cpp)
     foreach(bench_src ${LIESVF_BENCH_SOURCES})
       get_filename_component(bench ${bench_src} NAME_WE)
       add_executable(${bench} ${bench_src})
@@ -120,10 +128,9 @@ if(NOT SKBUILD)
     if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
       message(FATAL_ERROR "LIESVF_FUZZ needs clang: configure with -DCMAKE_CXX_COMPILER=clang++-14")
     endif()
-    add_executable(fuzz_safetensors ${PROJECT_SOURCE_DIR}/tests/fuzz/fuzz_safetensors.cpp
-                                    ${PROJECT_SOURCE_DIR}/cpp/src/safetensors.cpp ${PROJECT_SOURCE_DIR}/cpp/src/vector_field.cpp
-                                    ${PROJECT_SOURCE_DIR}/cpp/src/mlp_kernels.cpp
-                                    ${PROJECT_SOURCE_DIR}/cpp/src/spline_flow.cpp)
+    # The whole field layer (the loader and everything it calls); it needs neither KDL nor urdfdom.
+    file(GLOB_RECURSE LIESVF_FIELD_SOURCES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/cpp/src/field/*.cpp)
+    add_executable(fuzz_safetensors ${PROJECT_SOURCE_DIR}/tests/fuzz/fuzz_safetensors.cpp ${LIESVF_FIELD_SOURCES})
     target_include_directories(fuzz_safetensors PRIVATE ${PROJECT_SOURCE_DIR}/cpp/include)
     target_link_libraries(fuzz_safetensors PRIVATE Eigen3::Eigen nlohmann_json::nlohmann_json Threads::Threads)
     target_compile_options(fuzz_safetensors PRIVATE -g -fno-omit-frame-pointer

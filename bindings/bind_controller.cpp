@@ -19,13 +19,13 @@
 #include <vector>
 
 #include "bindings.hpp"
-#include "liesvf/analytic_field.hpp"
-#include "liesvf/controller.hpp"
+#include "liesvf/control/controller.hpp"
+#include "liesvf/control/rate_loop.hpp"
+#include "liesvf/control/robot.hpp"
+#include "liesvf/control/sim.hpp"
 #include "liesvf/errors.hpp"
-#include "liesvf/rate_loop.hpp"
-#include "liesvf/robot.hpp"
-#include "liesvf/sim.hpp"
-#include "liesvf/task_field.hpp"
+#include "liesvf/field/analytic_field.hpp"
+#include "liesvf/field/task_field.hpp"
 
 namespace py = pybind11;
 

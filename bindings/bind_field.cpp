@@ -20,8 +20,9 @@
 
 #include "bindings.hpp"
 #include "liesvf/errors.hpp"
-#include "liesvf/task_field.hpp"
-#include "liesvf/vector_field.hpp"
+#include "liesvf/field/task_adapters.hpp"
+#include "liesvf/field/task_field.hpp"
+#include "liesvf/field/vector_field.hpp"
 
 namespace py = pybind11;
 using liesvf::VectorField;

@@ -10,8 +10,8 @@
 #include <vector>
 
 #include "bindings.hpp"
+#include "liesvf/control/robot.hpp"
 #include "liesvf/errors.hpp"
-#include "liesvf/robot.hpp"
 
 namespace py = pybind11;
 

@@ -4,7 +4,7 @@
 
 #include <memory>
 
-#include "liesvf/task_field.hpp"
+#include "liesvf/field/task_field.hpp"
 
 namespace liesvf_py {
 using TaskSpaceFieldClass = pybind11::class_<liesvf::TaskSpaceField, std::shared_ptr<liesvf::TaskSpaceField>>;

@@ -56,13 +56,13 @@ fi
 
 # --- 2. ThreadSanitizer: the concurrent tests only -------------------------------------------------------------
 if want tsan; then
-stamp "TSan build (build/tsan: test_controller, test_vector_field, test_spline_flow)"
+stamp "TSan build (build/tsan: test_controller, test_evaluator, test_spline_flow)"
 "$CMAKE" -S . -B build/tsan -G Ninja -DCMAKE_MAKE_PROGRAM="$NINJA" "${SAN_FLAGS[@]}" \
   -DLIESVF_TSAN=ON -DLIESVF_TESTS=ON -DLIESVF_APPS=OFF -DLIESVF_PYTHON=OFF >/dev/null
-"$CMAKE" --build build/tsan -j "$JOBS" --target test_controller test_vector_field test_spline_flow
+"$CMAKE" --build build/tsan -j "$JOBS" --target test_controller test_evaluator test_spline_flow
 stamp "TSan run"
 build/tsan/test_controller --gtest_filter='Concurrency.*:ClosedLoop.TargetMovedFromAnotherThreadMidRun'
-build/tsan/test_vector_field --gtest_filter='VectorField.BatchEvaluateMatchesSingleEvaluations'
+build/tsan/test_evaluator --gtest_filter='VectorField.BatchEvaluateMatchesSingleEvaluations'
 build/tsan/test_spline_flow --gtest_filter='SplineFlow.BatchEvaluateOnThreadsMatchesSingleEvaluations'
 fi
 

@@ -19,8 +19,8 @@
 #include <string>
 #include <vector>
 
+#include "liesvf/field/vector_field.hpp"
 #include "liesvf/lie/lie.hpp"
-#include "liesvf/vector_field.hpp"
 
 namespace liesvf_bench {
 

@@ -12,10 +12,11 @@
 #include <vector>
 
 #include "bench_common.hpp"
-#include "liesvf/analytic_field.hpp"
-#include "liesvf/controller.hpp"
-#include "liesvf/robot.hpp"
-#include "liesvf/vector_field.hpp"
+#include "liesvf/control/controller.hpp"
+#include "liesvf/control/robot.hpp"
+#include "liesvf/field/analytic_field.hpp"
+#include "liesvf/field/task_adapters.hpp"
+#include "liesvf/field/vector_field.hpp"
 
 namespace {
 using namespace liesvf;

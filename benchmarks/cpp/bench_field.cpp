@@ -16,7 +16,7 @@
 #include <vector>
 
 #include "bench_common.hpp"
-#include "liesvf/vector_field.hpp"
+#include "liesvf/field/vector_field.hpp"
 
 namespace {
 using liesvf::VectorField;

@@ -22,12 +22,13 @@
 #include <vector>
 
 #include "bench_common.hpp"
-#include "liesvf/controller.hpp"
+#include "liesvf/control/controller.hpp"
+#include "liesvf/control/rate_loop.hpp"
+#include "liesvf/control/robot.hpp"
+#include "liesvf/control/sim.hpp"
+#include "liesvf/field/task_adapters.hpp"
+#include "liesvf/field/vector_field.hpp"
 #include "liesvf/lie/lie.hpp"
-#include "liesvf/rate_loop.hpp"
-#include "liesvf/robot.hpp"
-#include "liesvf/sim.hpp"
-#include "liesvf/vector_field.hpp"
 
 namespace {
 double thread_cpu() {

@@ -23,13 +23,14 @@
 #include <string>
 #include <vector>
 
-#include "liesvf/analytic_field.hpp"
-#include "liesvf/controller.hpp"
+#include "liesvf/control/controller.hpp"
+#include "liesvf/control/rate_loop.hpp"
+#include "liesvf/control/robot.hpp"
+#include "liesvf/control/sim.hpp"
 #include "liesvf/errors.hpp"
-#include "liesvf/rate_loop.hpp"
-#include "liesvf/robot.hpp"
-#include "liesvf/sim.hpp"
-#include "liesvf/vector_field.hpp"
+#include "liesvf/field/analytic_field.hpp"
+#include "liesvf/field/task_adapters.hpp"
+#include "liesvf/field/vector_field.hpp"
 
 namespace {
 

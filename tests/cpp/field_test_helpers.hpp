@@ -16,7 +16,7 @@
 #include <vector>
 
 #include "liesvf/errors.hpp"
-#include "liesvf/vector_field.hpp"
+#include "liesvf/field/vector_field.hpp"
 #include "safetensors_writer.hpp"
 
 namespace liesvf_test {

@@ -7,6 +7,7 @@
 //
 // Contract (cpp/include/liesvf/errors.hpp): a typed liesvf::Error, never a crash, a hang or another exception.
 // What was found and fixed is listed in docs/reliability.md.
+// Over 500 lines: one sweep over every layer's entry points (kept whole: its helpers serve all of them).
 #include <gtest/gtest.h>
 
 #include <sys/stat.h>
@@ -27,11 +28,12 @@
 #include <string>
 #include <vector>
 
-#include "liesvf/controller.hpp"
+#include "liesvf/control/controller.hpp"
+#include "liesvf/control/robot.hpp"
 #include "liesvf/errors.hpp"
-#include "liesvf/robot.hpp"
-#include "liesvf/safetensors.hpp"
-#include "liesvf/vector_field.hpp"
+#include "liesvf/field/safetensors.hpp"
+#include "liesvf/field/task_adapters.hpp"
+#include "liesvf/field/vector_field.hpp"
 #include "safetensors_writer.hpp"
 
 namespace {

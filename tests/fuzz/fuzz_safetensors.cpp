@@ -6,8 +6,8 @@
 #include <cstdint>
 
 #include "liesvf/errors.hpp"
-#include "liesvf/safetensors.hpp"
-#include "liesvf/vector_field.hpp"
+#include "liesvf/field/safetensors.hpp"
+#include "liesvf/field/vector_field.hpp"
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   try {

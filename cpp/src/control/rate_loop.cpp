@@ -1,4 +1,4 @@
-#include "liesvf/rate_loop.hpp"
+#include "liesvf/control/rate_loop.hpp"
 
 #include <sched.h>
 #include <sys/mman.h>

@@ -1,5 +1,5 @@
-// Strict safetensors reader: see cpp/include/liesvf/safetensors.hpp.
-#include "liesvf/safetensors.hpp"
+// Strict safetensors reader: see cpp/include/liesvf/field/safetensors.hpp.
+#include "liesvf/field/safetensors.hpp"
 
 #include <algorithm>
 #include <cstring>

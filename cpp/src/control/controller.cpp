@@ -1,11 +1,11 @@
-#include "liesvf/controller.hpp"
+#include "liesvf/control/controller.hpp"
 
 #include <algorithm>
 #include <cmath>
 #include <string>
 
-#include "liesvf/analytic_field.hpp"  // detail::check_rigid
 #include "liesvf/errors.hpp"
+#include "liesvf/field/analytic_field.hpp"  // detail::check_rigid
 
 namespace liesvf {
 

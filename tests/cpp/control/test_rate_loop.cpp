@@ -8,8 +8,8 @@
 #include <cstdio>
 #include <thread>
 
+#include "liesvf/control/rate_loop.hpp"
 #include "liesvf/errors.hpp"
-#include "liesvf/rate_loop.hpp"
 
 namespace {
 

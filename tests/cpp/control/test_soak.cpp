@@ -18,10 +18,11 @@
 
 #include <Eigen/SVD>
 
-#include "liesvf/controller.hpp"
-#include "liesvf/robot.hpp"
-#include "liesvf/sim.hpp"
-#include "liesvf/vector_field.hpp"
+#include "liesvf/control/controller.hpp"
+#include "liesvf/control/robot.hpp"
+#include "liesvf/control/sim.hpp"
+#include "liesvf/field/task_adapters.hpp"
+#include "liesvf/field/vector_field.hpp"
 
 
 // The per-update CPU-time budget: 1 ms for an optimised build; sanitizer instrumentation (ASan/TSan, the hardening

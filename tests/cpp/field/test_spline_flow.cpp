@@ -1,10 +1,11 @@
-// The spline coupling flow (docs/conventions.md "The spline coupling flow", cpp/src/spline_flow.cpp): spline files
+// The spline coupling flow (docs/conventions.md "The spline coupling flow", cpp/src/field/spline_flow.cpp): spline files
 // written here from random parameters (conditioner weights divided by their exact spectral norm, random biases; the
 // certificate metadata computed independently below) for all five manifolds. Properties: J_F against central
 // differences, the velocity against the latent dynamics d/dt (y - y*) = -sigma K (y - y*), the exact inverse, the
 // identity with J = I on the boundary and outside, a bijection of the domain whatever the parameters, the target as
 // the exact equilibrium, a decreasing potential along the field, J_F's singular values within the certificate, no
 // allocation, and every kind of bad spline file -> ModelError.
+// Over 500 lines: every test here needs the spline-file writer and the independent certificate below.
 #include <gtest/gtest.h>
 
 #include <Eigen/LU>
@@ -19,7 +20,7 @@
 #include "alloc_counter.hpp"
 #include "field_test_helpers.hpp"
 #include "liesvf/errors.hpp"
-#include "liesvf/vector_field.hpp"
+#include "liesvf/field/vector_field.hpp"
 #include "safetensors_writer.hpp"
 
 using liesvf::ConditioningBounds;
@@ -64,7 +65,7 @@ Eigen::MatrixXd identity_target(Group g) {
 int layers_of(const SplineSpec& s) { return s.layers > 0 ? s.layers : 2 * tangent_dim(s.group); }
 
 // The certificate of docs/conventions.md, written from the text (the 2x2 singular value by an SVD), independently
-// of cpp/src/spline_flow.cpp.
+// of cpp/src/field/spline_flow.cpp.
 ConditioningBounds certificate(int d, int np, int layers, double E, double Lc) {
   const double s_max = std::exp(2 * E), s_min = std::exp(-2 * E);
   const double c_beta = 8 / (3 * std::sqrt(3.0));

@@ -1,4 +1,4 @@
-// The run-time dispatched kernels of the evaluator (cpp/src/mlp_kernels.hpp): GEMM against a long-double
+// The run-time dispatched kernels of the evaluator (cpp/src/field/simd_kernels.hpp): GEMM against a long-double
 // reference, a column's bits independent of how many columns are computed with it (what psi(0) = 0 exactly
 // rests on), and the vectorised tanh against std::tanh in ulp. Skipped where the CPU has no such kernel.
 #include <gtest/gtest.h>
@@ -10,7 +10,7 @@
 #include <random>
 #include <vector>
 
-#include "../../cpp/src/mlp_kernels.hpp"
+#include "../../../cpp/src/field/simd_kernels.hpp"
 
 namespace {
 using liesvf::detail::GemmKernel;

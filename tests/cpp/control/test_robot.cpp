@@ -16,8 +16,8 @@
 #include <string>
 #include <vector>
 
+#include "liesvf/control/robot.hpp"
 #include "liesvf/errors.hpp"
-#include "liesvf/robot.hpp"
 
 #include "alloc_counter.hpp"
 

@@ -1,6 +1,6 @@
 // The safetensors reader: a file written by the reference Python package, round trips through an independent
 // test writer, and every kind of corruption -> FormatError (IoError for unreadable files), never a crash.
-#include "liesvf/safetensors.hpp"
+#include "liesvf/field/safetensors.hpp"
 
 #include <gtest/gtest.h>
 

@@ -1,5 +1,5 @@
-// Run-time dispatched GEMM kernels of the field evaluator (mlp_kernels.hpp). No Eigen here (see the header).
-#include "mlp_kernels.hpp"
+// Run-time dispatched GEMM kernels of the field evaluator (simd_kernels.hpp). No Eigen here (see the header).
+#include "simd_kernels.hpp"
 
 #include <cstdlib>
 #include <cstring>

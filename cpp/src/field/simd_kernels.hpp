@@ -1,7 +1,7 @@
 #pragma once
 // Internal (not installed): the dense products of the field evaluator's MLP, Y = W X for a few columns, with a
 // kernel chosen at run time for the CPU (AVX-512F, else AVX2 + FMA), so that the default build (x86-64 baseline,
-// no -march) still uses the vector units of the machine it runs on. mlp_kernels.cpp includes no Eigen header:
+// no -march) still uses the vector units of the machine it runs on. simd_kernels.cpp includes no Eigen header:
 // it is compiled with per-function target attributes, and an Eigen template instantiated there with AVX code
 // could be picked by the linker for the baseline code (ODR).
 #include <cstddef>

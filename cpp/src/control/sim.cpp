@@ -1,11 +1,11 @@
-#include "liesvf/sim.hpp"
+#include "liesvf/control/sim.hpp"
 
 #include <chrono>
 #include <cmath>
 #include <string>
 
-#include "liesvf/analytic_field.hpp"  // detail::so3_log, rotation_angle
 #include "liesvf/errors.hpp"
+#include "liesvf/field/analytic_field.hpp"  // detail::so3_log, rotation_angle
 
 namespace liesvf {
 namespace {

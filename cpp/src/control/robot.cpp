@@ -1,5 +1,5 @@
 // Robot chain from a URDF (urdfdom) and its real-time kinematics. Conventions: robot.hpp, docs/conventions.md.
-#include "liesvf/robot.hpp"
+#include "liesvf/control/robot.hpp"
 
 #include <Eigen/Geometry>
 #include <algorithm>

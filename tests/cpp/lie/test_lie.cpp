@@ -8,6 +8,7 @@
 //   - full functions in the hard bands against the long double instantiation of the same templates (this
 //     catches rounding/cancellation in the assembly; truncation is covered by the coefficient test).
 // The worst error of every check is printed so that it shows in the test log.
+// Over 500 lines: one typed suite runs each body for every group (a file per group would copy the bodies).
 #include <gtest/gtest.h>
 
 #include <cmath>

@@ -1,6 +1,7 @@
 // VelocityController, Sim/simulate, RealtimeBuffer and LogLinearField.
 // References are independent of the controller's own solve: Eigen's JacobiSVD on the full 6 x n Jacobian
 // (minimum-norm least squares, and the damped inverse written per singular value), Eigen::AngleAxis for SO(3).
+// Over 500 lines: the controller suites share the reference solve, the rigs and the test fields below.
 #include <gtest/gtest.h>
 
 #include <Eigen/Geometry>
@@ -16,12 +17,12 @@
 #include <thread>
 #include <vector>
 
-#include "liesvf/analytic_field.hpp"
-#include "liesvf/controller.hpp"
+#include "liesvf/control/controller.hpp"
+#include "liesvf/control/realtime_buffer.hpp"
+#include "liesvf/control/robot.hpp"
+#include "liesvf/control/sim.hpp"
 #include "liesvf/errors.hpp"
-#include "liesvf/realtime_buffer.hpp"
-#include "liesvf/robot.hpp"
-#include "liesvf/sim.hpp"
+#include "liesvf/field/analytic_field.hpp"
 
 #include "alloc_counter.hpp"
 

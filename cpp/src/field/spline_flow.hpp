@@ -6,7 +6,7 @@
 #include <Eigen/Core>
 #include <vector>
 
-#include "liesvf/vector_field.hpp"
+#include "liesvf/field/vector_field.hpp"
 
 namespace liesvf::detail {
 
