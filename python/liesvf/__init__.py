@@ -4,12 +4,13 @@ Conventions (twist order, Jacobians, frames, velocity per group): docs/conventio
 """
 from . import _core
 from ._core import DomainError, Error, FormatError, IoError, ModelError, ShapeError
-from ._core import JointLimits, Robot
 from . import lie
 from .lie import S2, SE2, SE3, SO2, SO3
 from .field import SE2FieldAdapter, SE3FieldAdapter, TaskSpaceField, VectorField, make_task_field
-from ._core import ControllerParams, Fault, LogLinearField, VelocityController
+from .field.task_space import LogLinearField
 from . import control
+from .control.robot import JointLimits, Robot
+from .control.controller import ControllerParams, Fault, VelocityController
 
 __version__ = _core.__version__
 

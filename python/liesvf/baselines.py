@@ -30,7 +30,8 @@ from typing import Dict, List, Optional, Sequence, Tuple, Union
 import torch
 from torch import nn
 
-from .models import ArrayLike, StableVectorField, atomic_write
+from .field.file_format import atomic_write
+from .field.model import ArrayLike, StableVectorField
 
 Tensor = torch.Tensor
 

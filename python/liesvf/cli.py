@@ -204,7 +204,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def cmd_train(args) -> int:
     from .data import se3_mean
-    from .models import StableVectorField
+    from .field.model import StableVectorField
     from .train import fit
 
     demos = load_training_data(args)

@@ -18,7 +18,7 @@ import torch
 
 from .audit import distance_to_target, integrate_step
 from .groups import check_group
-from .lie import torch as lt
+from .field.chart import chart_exp, chart_log
 
 VelocityFn = Callable[[np.ndarray], np.ndarray]
 
@@ -45,10 +45,10 @@ def straight_line_prior(group: str, target: np.ndarray, x0: np.ndarray, kappa: f
     """Poses ``[T, B, *shape]``: ``chart^-1(chart(x0) exp(-kappa t))`` at the target."""
     group = check_group(group)
     H = torch.as_tensor(np.asarray(target, dtype=np.float64))
-    z0 = lt.chart_log(group, torch.as_tensor(np.asarray(x0, dtype=np.float64)), H)
+    z0 = chart_log(group, torch.as_tensor(np.asarray(x0, dtype=np.float64)), H)
     decay = torch.exp(-float(kappa) * torch.as_tensor(np.asarray(times, dtype=np.float64)))
     z = decay[:, None, None] * z0[None]
-    return lt.chart_exp(group, z.reshape(-1, z0.shape[-1]), H).reshape(len(times), *x0.shape).numpy()
+    return chart_exp(group, z.reshape(-1, z0.shape[-1]), H).reshape(len(times), *x0.shape).numpy()
 
 
 def _positions(group: str, x: np.ndarray) -> np.ndarray:

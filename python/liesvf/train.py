@@ -17,8 +17,9 @@ import numpy as np
 import torch
 
 from .data import Demonstrations
-from .lie import torch as lt
-from .models import StableVectorField, atomic_write
+from .field.chart import chart_differential, chart_log
+from .field.file_format import atomic_write
+from .field.model import StableVectorField
 
 CHECKPOINT_NAME = "checkpoint.pt"
 PREVIOUS_CHECKPOINT_NAME = "checkpoint.prev.pt"   # the one before, kept in case the newest is damaged
@@ -52,8 +53,8 @@ class _Prepared:
     def __init__(self, model: StableVectorField, demos: Demonstrations):
         with torch.no_grad():
             x = torch.as_tensor(demos.poses, dtype=torch.float64)
-            z64 = lt.chart_log(model.group, x, model._target)
-            a64 = lt.chart_differential(model.group, z64, model._target)
+            z64 = chart_log(model.group, x, model._target)
+            a64 = chart_differential(model.group, z64, model._target)
         self.z = z64.to(model.dtype)
         self.a = a64.to(model.dtype)
         self.v = torch.as_tensor(demos.velocities, dtype=model.dtype)

@@ -7,7 +7,7 @@ import torch
 from liesvf import baselines
 from liesvf.baselines import AffineCouplingField, CouplingFlowField, RFFCouplingField, VanillaINNField
 from liesvf.data import Demonstrations
-from liesvf.models import StableVectorField
+from liesvf.field.model import StableVectorField
 from liesvf.train import fit
 
 CLASSES = [AffineCouplingField, RFFCouplingField, VanillaINNField]

@@ -127,7 +127,7 @@ def test_check_gives_a_slow_field_time_to_arrive(tmp_path, capsys):
     import torch
 
     from liesvf.cli import default_audit_seconds
-    from liesvf.models import StableVectorField
+    from liesvf.field.model import StableVectorField
 
     torch.manual_seed(0)
     model = StableVectorField("S2", hidden=8, steps=3).double()
@@ -177,7 +177,7 @@ def test_demo_end_to_end_quick(tmp_path, capsys):
 
 
 def test_run_on_the_kuka_arm(tmp_path, capsys):
-    from liesvf.models import StableVectorField
+    from liesvf.field.model import StableVectorField
     from liesvf.pouring import pouring_task
 
     task = pouring_task()

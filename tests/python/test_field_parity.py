@@ -7,7 +7,7 @@ import torch
 
 import liesvf
 from liesvf.groups import TANGENT_DIM
-from liesvf.models import StableVectorField
+from liesvf.field.model import StableVectorField
 
 GROUPS = ["SO2", "SO3", "SE2", "SE3", "S2"]
 RTOL = 1e-12

@@ -9,7 +9,7 @@ import torch
 from liesvf import lie
 from liesvf.audit import distance_to_target, integrate_step, random_poses
 from liesvf.groups import GAMMA_MAX, GROUPS, LIPSCHITZ_ALPHA
-from liesvf.models import StableVectorField
+from liesvf.field.model import StableVectorField
 
 torch.set_default_dtype(torch.float64)
 

@@ -11,7 +11,7 @@ import liesvf
 from liesvf import cli
 
 mujoco = pytest.importorskip("mujoco")
-from liesvf.mujoco_sim import MujocoArm, PhysicsParams, mujoco_urdf, simulate_mujoco  # noqa: E402
+from liesvf.control.mujoco import MujocoArm, PhysicsParams, mujoco_urdf, simulate_mujoco  # noqa: E402
 from liesvf.pouring import PAPER_HOME_POSTURE, PAPER_INITIAL_CONFIGURATIONS  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -20,7 +20,7 @@ KUKA = str(ROOT / "urdf" / "kuka_lwr4.urdf")
 
 def robot_model(name):
     from liesvf.extras import MissingDependency
-    from liesvf.robots import model
+    from liesvf.control.robots import model
 
     try:
         return model(name)

@@ -5,7 +5,7 @@ import pytest
 
 from liesvf import cli, lie
 from liesvf.data import Demonstrations
-from liesvf.models import StableVectorField
+from liesvf.field.model import StableVectorField
 from liesvf.plots import plot_field
 from liesvf.train import fit
 

@@ -265,7 +265,7 @@ def test_s2_bad_points_raise_domain_error(x, b, bad, k):
 @pytest.fixture(scope="module")
 def exported(tmp_path_factory):
     torch = pytest.importorskip("torch")
-    from liesvf.models import StableVectorField
+    from liesvf.field.model import StableVectorField
 
     torch.manual_seed(0)
     path = tmp_path_factory.mktemp("properties") / "se3.safetensors"

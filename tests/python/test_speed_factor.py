@@ -11,8 +11,9 @@ import torch
 
 import liesvf
 from liesvf.groups import GROUPS, TANGENT_DIM
-from liesvf.models import FORMAT_VERSION_SPEED, StableVectorField
-from liesvf.speed_factor import SpeedFactor
+from liesvf.field.file_format import FORMAT_VERSION_SPEED
+from liesvf.field.model import StableVectorField
+from liesvf.field.speed_factor import SpeedFactor
 from test_field_parity import random_pose
 from test_spline_parity import BOUNDS, close
 

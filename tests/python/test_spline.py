@@ -9,8 +9,8 @@ import torch
 
 from liesvf.audit import distance_to_target, integrate_step, random_poses
 from liesvf.groups import GROUPS
-from liesvf.models import StableVectorField
-from liesvf.spline import SplineCouplingFlow, spline_certificate
+from liesvf.field.model import StableVectorField
+from liesvf.field.spline_flow import SplineCouplingFlow, spline_certificate
 from test_models import assert_flow_jacobian_matches_central_differences, in_domain, random_target, random_u
 
 torch.set_default_dtype(torch.float64)
@@ -69,7 +69,9 @@ def test_identity_with_unit_jacobian_on_the_boundary_and_outside(group, rng):
     m = spline_model(group, 3, scale=5.0)
     ub = boundary_u(m, 500, rng)
     fb, jb = m.flow(ub)
-    assert float((fb - ub).abs().max()) <= 1e-15
+    # u / |u| lands within an ulp of |u| = 1, inside or outside: inside, F moves it by O((1 - |u|) x slope), a few
+    # ulps (1.7e-15 measured for SO3 on one CPU, 0 on another), so the bound is 10 ulps of 1, not 0.
+    assert float((fb - ub).abs().max()) <= 1e-14
     assert float((jb - torch.eye(m.dim)).abs().max()) <= 1e-12
     out = random_u(m, 3000, rng, inside=False)
     out = out[~in_domain(m, out)]

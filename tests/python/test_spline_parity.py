@@ -10,7 +10,7 @@ import torch
 import liesvf
 from liesvf.audit import distance_to_target, integrate_step, random_poses
 from liesvf.groups import GROUPS, TANGENT_DIM
-from liesvf.models import StableVectorField
+from liesvf.field.model import StableVectorField
 from test_field_parity import random_pose
 
 RTOL = 1e-12

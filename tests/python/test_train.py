@@ -7,7 +7,7 @@ import torch
 
 from liesvf import lie
 from liesvf.data import Demonstrations, load_pouring, rpy_to_matrix, se3_mean, step_velocity
-from liesvf.models import StableVectorField
+from liesvf.field.model import StableVectorField
 from liesvf.train import fit, load_checkpoint
 
 

@@ -393,12 +393,15 @@ def _record_path(out: str, shape: str, model: str, seed: int) -> str:
 
 def code_fingerprint() -> str:
     """A hash of the sources that determine a job's numbers (a finished job is reused only if it matches)."""
+    import glob
     import hashlib
 
-    from .. import baselines, data, models, spline, train
+    from .. import baselines, train
 
+    package = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    layers = [p for sub in ("field", "data", "lie") for p in sorted(glob.glob(os.path.join(package, sub, "*.py")))]
     h = hashlib.sha256()
-    for path in (__file__, baselines.__file__, data.__file__, models.__file__, spline.__file__, train.__file__):
+    for path in [__file__, baselines.__file__, train.__file__] + layers:
         with open(path, "rb") as f:
             h.update(f.read())
     return h.hexdigest()[:16]

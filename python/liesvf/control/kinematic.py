@@ -5,7 +5,7 @@ robot's base frame; the field's twist is [p_dot; omega_world] (docs/conventions.
 """
 import numpy as np
 
-from . import _core
+from .. import _core
 
 __all__ = ["simulate"]
 

@@ -1,31 +1,15 @@
-"""Exported stable vector fields, evaluated in C++: ``liesvf.VectorField``.
-
-``VectorField.load(path)`` reads a file written by ``liesvf.models.StableVectorField.export`` and re-checks its
-Lipschitz certificate; evaluation runs in C++ (``cpp/include/liesvf/vector_field.hpp``), identical to the torch
-model to rounding. Poses have the group's shape (``field.pose_shape``: SO2 2x2, SO3 3x3, SE2 3x3, SE3 4x4, S2 (3,)),
-optionally with leading batch dimensions; velocities follow docs/conventions.md (SE3 ``[p_dot; omega_world]``,
-S2 an ambient tangent 3-vector)::
-
-    field = liesvf.VectorField.load("pour.safetensors")
-    v = field(x)                      # one pose -> (m,)
-    V = field.evaluate(X)             # [..., *pose_shape] -> [..., m], multi-threaded
-    field.latent(x), field.potential(x), field.flow_jacobian(x)
-    field(x, target=goal)             # any method: move the goal
-    VelocityController(robot, field)  # SE3 fields convert to TaskSpaceField (or field.task_field())
-
-Errors: ``OSError`` for a missing file, ``ValueError`` (``FormatError`` / ``ModelError``) for a bad one,
-``ValueError`` (``ShapeError`` / ``DomainError``) for a pose of the wrong shape, NaN/inf or a non-rotation.
-"""
+"""Moving a pose along a velocity (exact motion per group) and integrating a VectorField: :func:`move`,
+:func:`rollout` (numpy)."""
 from __future__ import annotations
 
 from typing import Optional
 
 import numpy as np
 
-from ._core import SE2FieldAdapter, SE3FieldAdapter, TaskSpaceField, VectorField, make_task_field
-from .lie import SO2, SO3
+from ..lie import SO2, SO3
+from .evaluator import VectorField
 
-__all__ = ["VectorField", "TaskSpaceField", "SE3FieldAdapter", "SE2FieldAdapter", "make_task_field", "move", "rollout"]
+__all__ = ["move", "rollout"]
 
 
 def move(group: str, x, v, dt: float) -> np.ndarray:
