@@ -11,6 +11,10 @@ import numpy as np
 
 #: Success on the pouring task (the paper's criterion): final pose within 1 cm and 0.05 rad of the target.
 SUCCESS_POSITION, SUCCESS_ROTATION = 0.01, 0.05
+#: The demo field's learned speed factor s(y) in [1/2, 2] (StableVectorField(speed_factor=...)): chosen among
+#: none, [1/2, 2] and [1/3, 3] on the held-out validation demonstrations' reproduction (path error 6.1 / 4.4 /
+#: 4.5 cm, docs/results.md "SE(3) pouring"); without it the rollouts follow the demos no better than a straight line.
+SPEED_FACTOR = (0.5, 2.0)
 
 
 @dataclass
@@ -161,7 +165,7 @@ def run_demo(out: str = "out/demo", iterations: int = 1500, seconds: float = 15.
     task = pouring_task()
     print(f"[1/5] pouring data: {task.demos.num_trajectories} demonstrations, {len(task.demos)} samples; "
           f"target = their mean end pose; workspace box half-widths {np.round(task.bounds, 3).tolist()} m")
-    model = StableVectorField("SE3", target=task.target, bounds=task.bounds)
+    model = StableVectorField("SE3", target=task.target, bounds=task.bounds, speed_factor=SPEED_FACTOR)
     res = fit(model, task.demos, steps=iterations, seed=seed, checkpoint_dir=os.path.join(out, "checkpoints"),
               progress=progress)
     print(f"[2/5] trained in {res.seconds:.1f} s: held-out velocity MSE {res.val_mse[-1]:.4f} "
