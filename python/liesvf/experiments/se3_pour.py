@@ -4,8 +4,10 @@ KUKA LWR 4 arm to the pouring pose, from initial configurations close to, far fr
 ``liesvf experiment se3-pour [--quick] [--seeds N] [--backend local|ray] [--out DIR]``
 
 Models (all trained on the 63 pouring demonstrations, target = their mean end pose, same workspace box):
-- ``ours``: StableVectorField("SE3") (the bounded flow on the chart of SO(3) x R^3), exported and evaluated in C++
-  through ``VectorField.task_field()`` inside ``control.simulate``.
+- ``ours``: StableVectorField("SE3", speed_factor=SPEED_FACTOR) (the spline flow on the chart of SO(3) x R^3 and a
+  learned speed factor s(y) in SPEED_FACTOR: the same paths as without it, learned timing; chosen on the held-out
+  validation split, docs/results.md), exported and evaluated in C++ through ``VectorField.task_field()`` inside
+  ``control.simulate``.
 - ``euler``: the same bounded-flow architecture on R^6 in position + roll-pitch-yaw coordinates
   ``e = [R_H^T (p - p_H); wrap(rpy(R) - rpy(R_H))]`` (rpy: R = Rz(yaw) Ry(pitch) Rx(roll), each angle difference
   wrapped to (-pi, pi]), trained on the demonstrations' rates ``e_dot``; its output is mapped to the controller's
@@ -15,8 +17,7 @@ Models (all trained on the 63 pouring demonstrations, target = their mean end po
 - ``inn``: our architecture with the bounded flow replaced by a vanilla INN (``liesvf.baselines.VanillaINNField``,
   NICE coupling layers, unbounded), trained by ``liesvf.train.fit`` like ours.
 - ``ours_euler``: ours with the earlier bounded flow (``flow="euler"``: Lipschitz-capped Euler steps).
-- ``ours_speed`` (only when asked, ``models=``): ours with a learned speed factor s(y) in SPEED_FACTOR
-  (``StableVectorField(speed_factor=...)``): the same paths, learned timing.
+- ``ours_no_speed`` (only when asked, ``models=``): ours without the speed factor (the default before it, s = 1).
 - ``mlp``: an unconstrained MLP pose -> twist (position + the 9 rotation entries, standardised; tanh 64-64), no
   stability at all: the accuracy ceiling of any field of the pose (benchmarks/training_ceiling.py), trained on
   the same split, loss and optimiser as ours.
@@ -58,8 +59,8 @@ from ..pouring import (KUKA_BASE, KUKA_TIP, PAPER_HOME_POSTURE, PAPER_INITIAL_CO
                        repo_urdf)
 
 MODELS = ("ours", "ours_euler", "euler", "inn", "mlp")
-EXTRA_MODELS = ("ours_speed",)
-SPEED_FACTOR = (1.0 / 3.0, 3.0)             # ours_speed's range of s(y)
+EXTRA_MODELS = ("ours_no_speed",)
+SPEED_FACTOR = (1.0 / 3.0, 3.0)             # ours' range of the learned speed factor s(y)
 START_SETS = ("close", "far", "random", "push", "target_change")
 #: Failure classes, in the order they are tested (see :func:`classify`).
 FAILURE_CLASSES = ("fault", "joint_limit", "singularity", "field_equilibrium", "field_discontinuity",
@@ -519,7 +520,7 @@ def _downsample(traj: dict, every: int) -> dict:
             "position_error": traj["position_error"][::every], "rotation_error": traj["rotation_error"][::every]}
 
 
-OURS = ("ours", "ours_euler", "ours_speed")
+OURS = ("ours", "ours_euler", "ours_no_speed")
 
 
 def train_ours(model: str, seed: int, train_steps: int, path: str, task=None):
@@ -531,7 +532,7 @@ def train_ours(model: str, seed: int, train_steps: int, path: str, task=None):
     torch.manual_seed(seed)
     m = StableVectorField("SE3", target=task.target, bounds=task.bounds, hidden=FIELD_HIDDEN,
                           flow="euler" if model == "ours_euler" else "spline",
-                          speed_factor=SPEED_FACTOR if model == "ours_speed" else None)
+                          speed_factor=SPEED_FACTOR if model == "ours" else None)
     res = fit(m, task.demos, steps=train_steps, seed=seed, progress=False)
     os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
     m.export(path)
