@@ -179,7 +179,7 @@ def build_report(results, md_path, png_path):
       f"torch {py.get('torch', '?')} (CPU capability {py.get('torch_cpu_capability', '?')})")
     w(f"- Threads: 1 unless a row says otherwise (torch: `torch.set_num_threads(1)`); batches also with 2.")
     w(f"- Builds: `build/bench` = the default Release flags (no `-march`: x86-64 baseline, as shipped); the "
-      f"evaluator's GEMM and tanh kernels are chosen at run time for the CPU (cpp/src/mlp_kernels.cpp: AVX-512F, "
+      f"evaluator's GEMM and tanh kernels are chosen at run time for the CPU (cpp/src/field/simd_kernels.cpp: AVX-512F, "
       f"else AVX2 + FMA, else the portable Eigen path; `LIESVF_GEMM=portable|avx2` forces one). "
       f"`build/bench/native` = `-DLIESVF_NATIVE=ON` (`-march=native`), "
       + ("measured in this run." if native else "not built in this run (`LIESVF_BENCH_NATIVE=0`): the run-time "
@@ -597,7 +597,7 @@ def build_report(results, md_path, png_path):
     w("`perf record -e cpu-clock` (software clock: this VM exposes no PMU counters, `perf stat -e instructions` "
       "counts nothing), events on only during the timed loop; top symbols (self time, >= 1 %). The GEMM tiles "
       "(`gemm_avx512_c<C>`, C columns), the vectorised tanh (`tanh_bias_avx512`) and the dispatcher live in "
-      "cpp/src/mlp_kernels.cpp; `FieldKernels::mlp/h/flow` in cpp/src/vector_field.cpp.")
+      "cpp/src/field/simd_kernels.cpp; `FieldKernels::mlp/h/flow` in cpp/src/field/euler_flow.cpp.")
     w("")
     for tag, title in (("default_se3_paper", "paper model, one pose"),
                        ("default_se3_default", "default model, one pose"),

@@ -170,9 +170,9 @@ if [[ "${LIESVF_BENCH_PATCH:-1}" == 1 ]] && ls benchmarks/patches/*.patch >/dev/
       log "building the patched copy ($variant)"
       "$CMAKE" -S "$P/tree" -B "$P/$variant" -G Ninja -DCMAKE_MAKE_PROGRAM="$NINJA" -DCMAKE_BUILD_TYPE=Release \
         -DLIESVF_BENCHMARKS=ON -DLIESVF_APPS=OFF "${extra[@]}" >/dev/null
-      "$CMAKE" --build "$P/$variant" -j"$JOBS" --target bench_field bench_controller test_vector_field
+      "$CMAKE" --build "$P/$variant" -j"$JOBS" --target bench_field bench_controller test_evaluator
       # The owner's tests must still pass on the patched evaluator.
-      if "$P/$variant/test_vector_field" > "$RES/patched/test_vector_field_$variant.txt" 2>&1; then
+      if "$P/$variant/test_evaluator" > "$RES/patched/test_evaluator_$variant.txt" 2>&1; then
         echo pass > "$RES/patched/tests_$variant.txt"; else echo FAIL > "$RES/patched/tests_$variant.txt"; fi
       log "running the patched copy ($variant)"
       run_bench "$P/$variant/bench_field" "$RES/patched/bench_field_$variant.json"
