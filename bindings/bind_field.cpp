@@ -390,6 +390,26 @@ dimensions; velocities follow docs/conventions.md (SE3: [p_dot; omega_world], S2
   m.def("make_task_field", &liesvf::make_task_field, py::arg("field"),
         "An SE(3) or SE(2) VectorField as a TaskSpaceField (ModelError for other groups).");
 
+  m.def(
+      "group_facts",
+      [] {
+        py::dict table;
+        for (liesvf::Group g : liesvf::kGroups) {
+          const liesvf::GroupFacts f = liesvf::group_facts(g);
+          py::dict row;
+          row["tangent_dim"] = f.tangent_dim;
+          row["velocity_dim"] = f.velocity_dim;
+          row["position_dim"] = f.position_dim;
+          row["pose_shape"] = f.pose_cols == 1 ? py::tuple(py::make_tuple(f.pose_rows))
+                                               : py::tuple(py::make_tuple(f.pose_rows, f.pose_cols));
+          row["lipschitz_alpha"] = f.lipschitz_alpha;
+          table[liesvf::group_name(g)] = row;
+        }
+        return table;
+      },
+      "{group name: {tangent_dim, velocity_dim, position_dim, pose_shape, lipschitz_alpha}}, in the order of the "
+      "C++ enum: the group table of cpp/src/field/groups.cpp (liesvf.groups is built from it).");
+
   if (own_base) py::implicitly_convertible<VectorField, liesvf::TaskSpaceField>();
 }
 

@@ -4,18 +4,23 @@ See docs/conventions.md for the chart and the velocity convention of each group.
 """
 from __future__ import annotations
 
-GROUPS = ("SO2", "SO3", "SE2", "SE3", "S2")
+from ._core import group_facts as _group_facts
+
+# The table is written once, in C++ (cpp/src/field/groups.cpp), and read from there.
+_FACTS = _group_facts()
+
+GROUPS = tuple(_FACTS)
 
 #: Tangent (chart) dimension d.
-TANGENT_DIM = {"SO2": 1, "SO3": 3, "SE2": 3, "SE3": 6, "S2": 2}
+TANGENT_DIM = {g: f["tangent_dim"] for g, f in _FACTS.items()}
 #: Dimension of the public velocity returned by a field.
-VELOCITY_DIM = {"SO2": 1, "SO3": 3, "SE2": 3, "SE3": 6, "S2": 3}
+VELOCITY_DIM = {g: f["velocity_dim"] for g, f in _FACTS.items()}
 #: Shape of one pose.
-POSE_SHAPE = {"SO2": (2, 2), "SO3": (3, 3), "SE2": (3, 3), "SE3": (4, 4), "S2": (3,)}
+POSE_SHAPE = {g: tuple(f["pose_shape"]) for g, f in _FACTS.items()}
 #: Number of position coordinates (the workspace box); 0 for rotation-only manifolds.
-POSITION_DIM = {"SO2": 0, "SO3": 0, "SE2": 2, "SE3": 3, "S2": 0}
+POSITION_DIM = {g: f["position_dim"] for g, f in _FACTS.items()}
 #: sup over the domain of alpha(u) + |u| |grad alpha(u)| (docs/conventions.md, "The bounded flow").
-LIPSCHITZ_ALPHA = {"SO2": 2.0, "SO3": 2.0, "S2": 2.0, "SE2": 4.0, "SE3": 6.0}
+LIPSCHITZ_ALPHA = {g: f["lipschitz_alpha"] for g, f in _FACTS.items()}
 #: dt * Lip(h) <= gamma < GAMMA_MAX for any parameters.
 GAMMA_MAX = 0.9
 

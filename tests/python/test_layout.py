@@ -163,3 +163,36 @@ def test_no_upward_imports_in_the_sources(layer, forbidden):
     for path in sorted((PACKAGE / layer).glob("*.py")):
         bad = [m for m in _module_level_imports(path) if any(m == f or m.startswith(f + ".") for f in forbidden)]
         assert not bad, f"{path.name} imports {bad} at module level"
+
+
+def test_group_table_comes_from_cpp_and_agrees_with_the_lie_maps():
+    """liesvf.groups is read from the C++ table (not retyped); its sizes match what the group maps produce."""
+    import numpy as np
+
+    import liesvf
+    from liesvf import groups
+    from liesvf.lie import S2, SE2, SE3, SO2, SO3
+
+    facts = liesvf._core.group_facts()
+    assert tuple(facts) == groups.GROUPS == ("SO2", "SO3", "SE2", "SE3", "S2")
+    maps = {"SO2": SO2, "SO3": SO3, "SE2": SE2, "SE3": SE3, "S2": S2}
+    rng = np.random.default_rng(0)
+    for g, lie in maps.items():
+        assert groups.TANGENT_DIM[g] == facts[g]["tangent_dim"]
+        assert groups.POSE_SHAPE[g] == tuple(facts[g]["pose_shape"])
+        if g == "SO2":
+            x = lie.exp(0.3)
+            tangent = np.atleast_1d(lie.log(x))
+        elif g == "S2":
+            x = lie.exp(rng.normal(size=2) * 0.3)
+            tangent = lie.log(x)
+        else:
+            x = lie.exp(rng.normal(size=groups.TANGENT_DIM[g]) * 0.3)
+            tangent = lie.log(x)
+        assert np.shape(x) == groups.POSE_SHAPE[g]
+        assert tangent.shape == (groups.TANGENT_DIM[g],)
+        # positions: the translation column of a homogeneous pose
+        rows = groups.POSE_SHAPE[g][0]
+        assert groups.POSITION_DIM[g] == (rows - 1 if g in ("SE2", "SE3") else 0)
+        # the public velocity: a twist of the group, or an ambient tangent vector of S2
+        assert groups.VELOCITY_DIM[g] == (3 if g == "S2" else groups.TANGENT_DIM[g])

@@ -25,13 +25,12 @@ using detail::throw_if_bad;
 // the workspace
 
 // Workspace: jac_[k] is [H_k x (d+1)]: column 0 the activation of hidden layer k, columns 1..d its Jacobian
-// d act_k / d u (act_ is left empty). One matrix per layer so that one pass over W_k serves all d+1 columns.
+// d act_k / d u. One matrix per layer so that one pass over W_k serves all d+1 columns.
 // A spline file's workspace is SplineKernels' (spline_flow.hpp).
 void FieldKernels::size_workspace(const FieldModel& m, Workspace& ws) {
   ws.speed_act_.clear();
   for (std::size_t k = 0; k + 1 < m.speed_W.size(); ++k) ws.speed_act_.emplace_back(Eigen::VectorXd::Zero(m.speed_W[k].rows()));
   if (m.flow == FlowType::Spline) return SplineKernels::size_workspace(m.spline, ws);
-  ws.act_.clear();
   ws.jac_.clear();
   for (int h : m.hidden) ws.jac_.emplace_back(Eigen::MatrixXd::Zero(h, m.d + 1));
 }
@@ -42,7 +41,7 @@ bool FieldKernels::fits(const FieldModel& m, const Workspace& ws) noexcept {
   for (std::size_t k = 0; k < speed_hidden; ++k)
     if (ws.speed_act_[k].size() != m.speed_W[k].rows()) return false;
   if (m.flow == FlowType::Spline) return SplineKernels::fits(m.spline, ws);
-  if (!ws.act_.empty() || ws.jac_.size() != m.hidden.size()) return false;
+  if (ws.jac_.size() != m.hidden.size()) return false;
   for (std::size_t k = 0; k < m.hidden.size(); ++k)
     if (ws.jac_[k].rows() != m.hidden[k] || ws.jac_[k].cols() != m.d + 1) return false;
   return true;

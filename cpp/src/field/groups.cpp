@@ -33,8 +33,13 @@ const char* group_name(Group g) noexcept {
   return "?";
 }
 
+GroupFacts group_facts(Group g) noexcept {
+  const detail::GroupInfo i = detail::info(g);
+  return {i.d, i.m, i.np, i.rows, i.cols, i.lipschitz_alpha};
+}
+
 Group group_from_name(const std::string& name) {
-  for (Group g : {Group::SO2, Group::SO3, Group::SE2, Group::SE3, Group::S2})
+  for (Group g : kGroups)
     if (name == group_name(g)) return g;
   throw ModelError("unknown group '" + name + "' (expected SO2, SO3, SE2, SE3 or S2)");
 }

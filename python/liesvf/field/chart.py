@@ -10,6 +10,7 @@ from __future__ import annotations
 import torch
 from torch import Tensor
 
+from ..groups import POSE_SHAPE, TANGENT_DIM
 from ..lie.torch import (GROUPS, _blocks, _check, _homogeneous, _mv, _ones11, _t, _tensor, s2_base_rotation,
                          s2_exp_at, s2_exp_derivative, s2_log_at, so2_exp, so2_log, so3_exp, so3_left_jacobian, so3_log)
 
@@ -31,8 +32,8 @@ def _group(group: str) -> str:
     return group
 
 
-_POSE = {"SO2": (2, 2), "SO3": (3, 3), "SE2": (3, 3), "SE3": (4, 4), "S2": (3,)}
-_DIM = {"SO2": 1, "SO3": 3, "SE2": 3, "SE3": 6, "S2": 2}
+_POSE = POSE_SHAPE   # the group table (liesvf.groups, from C++)
+_DIM = TANGENT_DIM
 
 
 def chart_log(group: str, x: Tensor, target: Tensor) -> Tensor:

@@ -44,7 +44,7 @@ __all__ = [
     "chart_log", "chart_exp", "chart_differential", "GROUPS",
 ]
 
-GROUPS = ("SO2", "SO3", "SE2", "SE3", "S2")
+from ..groups import GROUPS  # noqa: E402  (the table of liesvf.groups, from C++)
 
 # ------------------------------------------------------------------------------------------------------------
 # input checks and small helpers

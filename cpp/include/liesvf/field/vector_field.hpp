@@ -49,6 +49,18 @@ enum class Group { SO2, SO3, SE2, SE3, S2 };
 const char* group_name(Group g) noexcept;
 /// Inverse of group_name (exact spelling); throws ModelError for anything else.
 Group group_from_name(const std::string& name);
+/// Every group, in the order of the enum.
+constexpr Group kGroups[] = {Group::SO2, Group::SO3, Group::SE2, Group::SE3, Group::S2};
+
+/// A group's facts as the field layer uses them (docs/conventions.md), written once here and exported to Python
+/// (liesvf.groups): the chart (tangent) dimension d, the public velocity dimension m, the number of position
+/// coordinates (the workspace box; 0 for rotation-only groups), the pose's shape (S2: a 3 x 1 unit vector) and
+/// L_alpha = sup over the chart box of alpha(u) + |u| |grad alpha(u)| (the Euler flow's certificate).
+struct GroupFacts {
+  int tangent_dim, velocity_dim, position_dim, pose_rows, pose_cols;
+  double lipschitz_alpha;
+};
+GroupFacts group_facts(Group g) noexcept;
 
 /// The certificate's bound on dt Lip(h) (docs/conventions.md): every file must satisfy dt s L_alpha <= this.
 constexpr double kFieldGammaMax = 0.9;
@@ -97,8 +109,7 @@ class VectorField {
     friend struct detail::SplineKernels;
     Workspace() = default;
     // Euler flow (empty for spline files)
-    std::vector<Eigen::VectorXd> act_;  // tanh activations of hidden layer k, [H_k]
-    std::vector<Eigen::MatrixXd> jac_;  // d act_k / d u, [H_k x d]
+    std::vector<Eigen::MatrixXd> jac_;  // hidden layer k: [activation | d activation / d u], [H_k x (d + 1)]
     // spline flow (empty for Euler files; cpp/src/field/spline_flow.hpp)
     std::vector<Eigen::VectorXd> cond_act_;  // tanh activations of conditioner hidden layer k, [H_k]
     Eigen::VectorXd cond_grad_;              // the conditioner's reverse-mode gradient, [max(d - 1, H_k)]
