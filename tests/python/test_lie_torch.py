@@ -1,3 +1,4 @@
+# Over 500 lines: one typed table of the five groups runs every reference check below (a file per group would copy them).
 """liesvf.lie.torch: the Lie-group maps of docs/conventions.md in torch.
 
 References that do not come from the code under test: torch.linalg.matrix_exp of hat (Exp), central finite

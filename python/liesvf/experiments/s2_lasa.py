@@ -1,3 +1,4 @@
+# Over 500 lines: one experiment read top to bottom (data on the sphere, models, integration, metrics, report).
 """The paper's S2 experiment (Fig. 4): LASA handwriting shapes drawn on the sphere, our bounded-flow field
 against two unbounded coupling-flow baselines.
 

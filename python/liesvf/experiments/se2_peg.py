@@ -1,3 +1,4 @@
+# Over 500 lines: one experiment read top to bottom (scene, planner, demonstrations, models, tuning, evaluation, report).
 """The paper's SE(2) peg-in-a-hole experiment (Fig. 5): a 5-DoF planar arm puts its tool (the peg) into the hole of
 a wall; success rate from random collision-free starts vs the amount of training data.
 

@@ -1,3 +1,4 @@
+# Over 500 lines: one experiment read top to bottom (models, start sets, lockstep simulation, imitation, report).
 """The paper's SE(3) pouring experiment (Fig. 6): a learned field drives the C++ velocity controller of a simulated
 KUKA LWR 4 arm to the pouring pose, from initial configurations close to, far from and at random w.r.t. the target.
 
