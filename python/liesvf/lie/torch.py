@@ -30,6 +30,7 @@ import torch
 from torch import Tensor
 
 from .._core import ShapeError
+from ..groups import GROUPS  # the group table (liesvf.groups, read from C++)
 
 __all__ = [
     "so2_hat", "so2_vee", "so2_exp", "so2_log", "so2_adjoint", "so2_left_jacobian", "so2_right_jacobian",
@@ -43,8 +44,6 @@ __all__ = [
     "s2_base_rotation", "s2_tangent_basis", "s2_exp_at", "s2_log_at", "s2_exp_derivative",
     "chart_log", "chart_exp", "chart_differential", "GROUPS",
 ]
-
-from ..groups import GROUPS  # noqa: E402  (the table of liesvf.groups, from C++)
 
 # ------------------------------------------------------------------------------------------------------------
 # input checks and small helpers
