@@ -8,6 +8,7 @@
 #include <pybind11/numpy.h>
 #include <pybind11/pybind11.h>
 
+#include <cctype>
 #include <cmath>
 #include <string>
 #include <type_traits>
@@ -178,138 +179,153 @@ py::array_t<bool> validity(const char* fn, const Array& a, double tol, F f) {
   return out;
 }
 
-// Binds the functions every group shares. G provides the element shapes and check types.
-#define LIESVF_UNARY(NAME, TIN, TOUT, CHK, ARG, EXPR, DOC)                                                   \
-  m.def(                                                                                                    \
-      NAME, [](const Array& a) { return unary<TIN, TOUT>(NAME, ARG, a, CHK{}, [](const auto& x) { return EXPR; }); }, \
-      py::arg(ARG), DOC)
-#define LIESVF_BINARY(NAME, TA, TB, TOUT, CA, CB, AN, BN, EXPR, DOC)                                         \
-  m.def(                                                                                                    \
-      NAME,                                                                                                 \
-      [](const Array& a, const Array& b) {                                                                  \
-        return binary<TA, TB, TOUT>(NAME, AN, BN, a, b, CA{}, CB{}, [](const auto& x, const auto& y) { return EXPR; }); \
-      },                                                                                                    \
-      py::arg(AN), py::arg(BN), DOC)
+template <class I, class O>
+struct InOut {
+  using In = I;
+  using Out = O;
+};
 
-void bind_so2(py::module_& m) {
-  namespace g = liesvf::so2;
-  using T = Tr<>;
-  using P = Tr<2, 2>;
-  LIESVF_UNARY("so2_exp", T, P, Finite, "theta", g::exp(x), "theta[...] -> R[..., 2, 2]");
-  LIESVF_UNARY("so2_log", P, T, Rotation, "R", g::log(x), "R[..., 2, 2] -> theta[...] in (-pi, pi]");
-  LIESVF_UNARY("so2_hat", T, P, Finite, "theta", g::hat(x), "theta[...] -> [..., 2, 2]");
-  LIESVF_UNARY("so2_vee", P, T, Finite, "M", g::vee(x), "M[..., 2, 2] -> theta[...] (antisymmetric part)");
-  // Ad and the Jacobians are 1; returned as [..., 1, 1] like every other group's d x d matrices.
-  using One = Tr<1, 1>;
-  using M1 = Eigen::Matrix<double, 1, 1>;
-  LIESVF_UNARY("so2_adjoint", P, One, Rotation, "R", M1::Constant(g::adjoint(x)), "R[..., 2, 2] -> 1[..., 1, 1]");
-  LIESVF_UNARY("so2_left_jacobian", T, One, Finite, "theta", M1::Constant(g::left_jacobian(x)),
-               "theta[...] -> 1[..., 1, 1]");
-  LIESVF_UNARY("so2_right_jacobian", T, One, Finite, "theta", M1::Constant(g::right_jacobian(x)),
-               "theta[...] -> 1[..., 1, 1]");
-  LIESVF_UNARY("so2_left_jacobian_inv", T, One, Finite, "theta", M1::Constant(g::left_jacobian_inv(x)),
-               "theta[...] -> 1[..., 1, 1]");
-  LIESVF_UNARY("so2_right_jacobian_inv", T, One, Finite, "theta", M1::Constant(g::right_jacobian_inv(x)),
-               "theta[...] -> 1[..., 1, 1]");
-  LIESVF_UNARY("so2_inverse", P, P, Rotation, "R", g::inverse(x), "R[..., 2, 2] -> R^T");
-  LIESVF_BINARY("so2_compose", P, P, P, Rotation, Rotation, "A", "B", g::compose(x, y), "A, B[..., 2, 2] -> A B");
-  LIESVF_BINARY("so2_act", P, Tr<2>, Tr<2>, Rotation, Finite, "R", "p", g::act(x, y), "R[..., 2, 2], p[..., 2] -> R p");
-  m.def("so2_is_valid", [](const Array& a, double tol) {
-    return validity<P>("so2_is_valid", a, tol, [](const auto& x, double t) { return g::is_valid(x, t); });
-  }, py::arg("R"), py::arg("tol") = liesvf::lie::kDefaultTolerance);
+// The tangent's numpy shape: a scalar for SO(2) (theta[...]), else [..., d]; G's maps take an Eigen d-vector.
+template <class G>
+struct TangentTr : Tr<G::kDof> {};
+template <>
+struct TangentTr<liesvf::lie::SO2> {
+  static constexpr int kSize = 1;
+  static Shape dims() { return {}; }
+  static Eigen::Map<const Eigen::Matrix<double, 1, 1>> in(const double* p) {
+    return Eigen::Map<const Eigen::Matrix<double, 1, 1>>(p);
+  }
+  template <class M>
+  static void out(double* p, const M& v) {
+    *p = v(0, 0);
+  }
+};
+
+std::string lower(std::string s) {
+  for (char& c : s) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  return s;
 }
+std::string dims_doc(const char* name, const Shape& d) { return std::string(name) + dims_str(d); }
 
-void bind_so3(py::module_& m) {
-  namespace g = liesvf::so3;
-  using T = Tr<3>;
-  using P = Tr<3, 3>;
-  LIESVF_UNARY("so3_exp", T, P, Finite, "omega", g::exp(x), "omega[..., 3] -> R[..., 3, 3]");
-  LIESVF_UNARY("so3_log", P, T, Rotation, "R", g::log(x), "R[..., 3, 3] -> omega[..., 3], angle in [0, pi]");
-  LIESVF_UNARY("so3_hat", T, P, Finite, "omega", g::hat(x), "omega[..., 3] -> [omega]x [..., 3, 3]");
-  LIESVF_UNARY("so3_vee", P, T, Finite, "M", g::vee(x), "M[..., 3, 3] -> omega[..., 3] (antisymmetric part)");
-  LIESVF_UNARY("so3_adjoint", P, P, Rotation, "R", g::adjoint(x), "R[..., 3, 3] -> Ad = R [..., 3, 3]");
-  LIESVF_UNARY("so3_left_jacobian", T, P, Finite, "omega", g::left_jacobian(x), "omega[..., 3] -> J_l[..., 3, 3]");
-  LIESVF_UNARY("so3_right_jacobian", T, P, Finite, "omega", g::right_jacobian(x), "omega[..., 3] -> J_r[..., 3, 3]");
-  LIESVF_UNARY("so3_left_jacobian_inv", T, P, Finite, "omega", g::left_jacobian_inv(x),
-               "omega[..., 3] -> J_l^-1[..., 3, 3]");
-  LIESVF_UNARY("so3_right_jacobian_inv", T, P, Finite, "omega", g::right_jacobian_inv(x),
-               "omega[..., 3] -> J_r^-1[..., 3, 3]");
-  LIESVF_UNARY("so3_inverse", P, P, Rotation, "R", g::inverse(x), "R[..., 3, 3] -> R^T");
-  LIESVF_BINARY("so3_compose", P, P, P, Rotation, Rotation, "A", "B", g::compose(x, y), "A, B[..., 3, 3] -> A B");
-  LIESVF_BINARY("so3_act", P, Tr<3>, Tr<3>, Rotation, Finite, "R", "p", g::act(x, y), "R[..., 3, 3], p[..., 3] -> R p");
-  m.def("so3_is_valid", [](const Array& a, double tol) {
-    return validity<P>("so3_is_valid", a, tol, [](const auto& x, double t) { return g::is_valid(x, t); });
-  }, py::arg("R"), py::arg("tol") = liesvf::lie::kDefaultTolerance);
-}
+// One group's functions, named <group>_<map> (so3_exp, ...), from the group struct G (liesvf/lie/group_base.hpp):
+// element shapes, argument names and the pose check (rotation or rigid transform) all come from G.
+template <class G>
+void bind_group(py::module_& m, py::dict& table) {
+  py::dict facts;
+  facts["tangent_name"] = G::kTangentName;
+  facts["tangent_layout"] = G::kTangentLayout;
+  facts["pose_name"] = G::kPoseName;
+  facts["dof"] = G::kDof;
+  facts["pose_rows"] = G::kPoseRows;
+  facts["rot_dim"] = G::kRotDim;
+  facts["rot_begin"] = G::kRotBegin;
+  facts["rot_dof"] = G::kRotDof;
+  facts["pos_dof"] = G::kPosDof;
+  facts["rigid"] = G::kRigid;
+  table[G::kName] = facts;
 
-void bind_se2(py::module_& m) {
-  namespace g = liesvf::se2;
-  using T = Tr<3>;
-  using P = Tr<3, 3>;
-  LIESVF_UNARY("se2_exp", T, P, Finite, "xi", g::exp(x), "xi[..., 3] = [v_x, v_y, omega] -> H[..., 3, 3]");
-  LIESVF_UNARY("se2_log", P, T, Rigid, "H", g::log(x), "H[..., 3, 3] -> xi[..., 3], omega in (-pi, pi]");
-  LIESVF_UNARY("se2_hat", T, P, Finite, "xi", g::hat(x), "xi[..., 3] -> [..., 3, 3]");
-  LIESVF_UNARY("se2_vee", P, T, Finite, "M", g::vee(x), "M[..., 3, 3] -> xi[..., 3]");
-  LIESVF_UNARY("se2_adjoint", P, P, Rigid, "H", g::adjoint(x), "H[..., 3, 3] -> Ad[..., 3, 3]");
-  LIESVF_UNARY("se2_left_jacobian", T, P, Finite, "xi", g::left_jacobian(x), "xi[..., 3] -> J_l[..., 3, 3]");
-  LIESVF_UNARY("se2_right_jacobian", T, P, Finite, "xi", g::right_jacobian(x), "xi[..., 3] -> J_r[..., 3, 3]");
-  LIESVF_UNARY("se2_left_jacobian_inv", T, P, Finite, "xi", g::left_jacobian_inv(x), "xi[..., 3] -> J_l^-1[..., 3, 3]");
-  LIESVF_UNARY("se2_right_jacobian_inv", T, P, Finite, "xi", g::right_jacobian_inv(x),
-               "xi[..., 3] -> J_r^-1[..., 3, 3]");
-  LIESVF_UNARY("se2_inverse", P, P, Rigid, "H", g::inverse(x), "H[..., 3, 3] -> H^-1");
-  LIESVF_BINARY("se2_compose", P, P, P, Rigid, Rigid, "A", "B", g::compose(x, y), "A, B[..., 3, 3] -> A B");
-  LIESVF_BINARY("se2_act", P, Tr<2>, Tr<2>, Rigid, Finite, "H", "p", g::act(x, y), "H[..., 3, 3], p[..., 2] -> R p + t");
-  m.def("se2_is_valid", [](const Array& a, double tol) {
-    return validity<P>("se2_is_valid", a, tol, [](const auto& x, double t) { return g::is_valid(x, t); });
-  }, py::arg("H"), py::arg("tol") = liesvf::lie::kDefaultTolerance);
-}
+  using T = TangentTr<G>;
+  using P = Tr<G::kPoseRows, G::kPoseRows>;
+  using J = Tr<G::kDof, G::kDof>;
+  using X = Tr<G::kRotDim>;
+  using PoseCheck = std::conditional_t<G::kRigid, Rigid, Rotation>;
+  const std::string prefix = lower(G::kName) + "_";
+  const char* tn = G::kTangentName;
+  const char* pn = G::kPoseName;
+  const std::string t_doc = dims_doc(tn, T::dims()) + (std::string(G::kTangentLayout) != tn
+                                                           ? std::string(" = ") + G::kTangentLayout
+                                                           : std::string());
+  const std::string p_doc = dims_doc(pn, P::dims()), j_doc = dims_doc("", J::dims());
 
-void bind_se3(py::module_& m) {
-  namespace g = liesvf::se3;
-  using T = Tr<6>;
-  using P = Tr<4, 4>;
-  using J = Tr<6, 6>;
-  LIESVF_UNARY("se3_exp", T, P, Finite, "xi", g::exp(x), "xi[..., 6] = [v; omega] -> H[..., 4, 4]");
-  LIESVF_UNARY("se3_log", P, T, Rigid, "H", g::log(x), "H[..., 4, 4] -> xi[..., 6] = [v; omega]");
-  LIESVF_UNARY("se3_hat", T, P, Finite, "xi", g::hat(x), "xi[..., 6] -> [..., 4, 4]");
-  LIESVF_UNARY("se3_vee", P, T, Finite, "M", g::vee(x), "M[..., 4, 4] -> xi[..., 6]");
-  LIESVF_UNARY("se3_adjoint", P, J, Rigid, "H", g::adjoint(x), "H[..., 4, 4] -> Ad[..., 6, 6]");
-  LIESVF_UNARY("se3_left_jacobian", T, J, Finite, "xi", g::left_jacobian(x), "xi[..., 6] -> J_l[..., 6, 6]");
-  LIESVF_UNARY("se3_right_jacobian", T, J, Finite, "xi", g::right_jacobian(x), "xi[..., 6] -> J_r[..., 6, 6]");
-  LIESVF_UNARY("se3_left_jacobian_inv", T, J, Finite, "xi", g::left_jacobian_inv(x), "xi[..., 6] -> J_l^-1[..., 6, 6]");
-  LIESVF_UNARY("se3_right_jacobian_inv", T, J, Finite, "xi", g::right_jacobian_inv(x),
-               "xi[..., 6] -> J_r^-1[..., 6, 6]");
-  LIESVF_UNARY("se3_inverse", P, P, Rigid, "H", g::inverse(x), "H[..., 4, 4] -> H^-1");
-  LIESVF_BINARY("se3_compose", P, P, P, Rigid, Rigid, "A", "B", g::compose(x, y), "A, B[..., 4, 4] -> A B");
-  LIESVF_BINARY("se3_act", P, Tr<3>, Tr<3>, Rigid, Finite, "H", "p", g::act(x, y), "H[..., 4, 4], p[..., 3] -> R p + t");
-  m.def("se3_is_valid", [](const Array& a, double tol) {
-    return validity<P>("se3_is_valid", a, tol, [](const auto& x, double t) { return g::is_valid(x, t); });
-  }, py::arg("H"), py::arg("tol") = liesvf::lie::kDefaultTolerance);
+  // f: x -> G::map(x) for one element; In/Out the element shapes, Chk the input check.
+  auto unary_map = [&](const char* map, const char* arg, auto in_out, auto chk, auto f, const std::string& doc) {
+    using InOut = decltype(in_out);
+    const std::string fn = prefix + map;
+    m.def(
+        fn.c_str(),
+        [fn, arg, chk, f](const Array& a) {
+          return unary<typename InOut::In, typename InOut::Out>(fn.c_str(), arg, a, chk, f);
+        },
+        py::arg(arg), doc.c_str());
+  };
+  const auto tangent_map = [&](const char* map, auto out, auto f, const std::string& doc) {
+    unary_map(map, tn, InOut<T, decltype(out)>{}, Finite{}, f, doc);
+  };
+  unary_map("exp", tn, InOut<T, P>{}, Finite{}, [](const auto& x) { return G::exp(x); }, t_doc + " -> " + p_doc);
+  unary_map("log", pn, InOut<P, T>{}, PoseCheck{}, [](const auto& x) { return G::log(x); }, p_doc + " -> " + t_doc);
+  unary_map("hat", tn, InOut<T, P>{}, Finite{}, [](const auto& x) { return G::hat(x); }, t_doc + " -> [..., n, n]");
+  unary_map("vee", "M", InOut<P, T>{}, Finite{}, [](const auto& x) { return G::vee(x); },
+            "M" + dims_str(P::dims()) + " -> " + t_doc + " (antisymmetric part of the rotation block)");
+  unary_map("adjoint", pn, InOut<P, J>{}, PoseCheck{}, [](const auto& x) { return G::adjoint(x); },
+            p_doc + " -> Ad" + j_doc);
+  tangent_map("left_jacobian", J{}, [](const auto& x) { return G::left_jacobian(x); }, t_doc + " -> J_l" + j_doc);
+  tangent_map("right_jacobian", J{}, [](const auto& x) { return G::right_jacobian(x); }, t_doc + " -> J_r" + j_doc);
+  tangent_map("left_jacobian_inv", J{}, [](const auto& x) { return G::left_jacobian_inv(x); },
+              t_doc + " -> J_l^-1" + j_doc);
+  tangent_map("right_jacobian_inv", J{}, [](const auto& x) { return G::right_jacobian_inv(x); },
+              t_doc + " -> J_r^-1" + j_doc);
+  unary_map("inverse", pn, InOut<P, P>{}, PoseCheck{}, [](const auto& x) { return G::inverse(x); },
+            p_doc + " -> its inverse");
+
+  const std::string compose = prefix + "compose", act = prefix + "act", valid = prefix + "is_valid";
+  m.def(
+      compose.c_str(),
+      [compose](const Array& a, const Array& b) {
+        return binary<P, P, P>(compose.c_str(), "A", "B", a, b, PoseCheck{}, PoseCheck{},
+                               [](const auto& x, const auto& y) { return G::compose(x, y); });
+      },
+      py::arg("A"), py::arg("B"), ("A, B" + dims_str(P::dims()) + " -> A B").c_str());
+  m.def(
+      act.c_str(),
+      [act, pn](const Array& a, const Array& b) {
+        return binary<P, X, X>(act.c_str(), pn, "p", a, b, PoseCheck{}, Finite{},
+                               [](const auto& x, const auto& y) { return G::act(x, y); });
+      },
+      py::arg(pn), py::arg("p"), (p_doc + ", p" + dims_str(X::dims()) + " -> the moved point").c_str());
+  m.def(
+      valid.c_str(),
+      [valid](const Array& a, double tol) {
+        return validity<P>(valid.c_str(), a, tol, [](const auto& x, double t) { return G::is_valid(x, t); });
+      },
+      py::arg(pn), py::arg("tol") = liesvf::lie::kDefaultTolerance);
 }
 
 void bind_s2(py::module_& m) {
   namespace g = liesvf::s2;
-  using B32 = Tr<3, 2>;
-  using R33 = Tr<3, 3>;
-  // (v, base) / (x, base): the argument order of liesvf.lie.S2 and liesvf.lie.torch.
-  LIESVF_BINARY("s2_exp_at", Tr<2>, Tr<3>, Tr<3>, Finite, Unit, "v", "base", g::exp_at(y, x),
-                "v[..., 2], base[..., 3] -> x[..., 3] = R_b [sin|v| v/|v|; cos|v|]");
-  LIESVF_BINARY("s2_log_at", Tr<3>, Tr<3>, Tr<2>, Unit, Unit, "x", "base", g::log_at(y, x),
-                "x[..., 3], base[..., 3] -> v[..., 2], |v| in [0, pi]");
-  LIESVF_UNARY("s2_tangent_basis", Tr<3>, B32, Unit, "base", g::tangent_basis(x),
-               "base[..., 3] -> [e1, e2][..., 3, 2] (first two columns of R_b)");
-  LIESVF_UNARY("s2_base_rotation", Tr<3>, R33, Unit, "base", g::base_rotation(x), "base[..., 3] -> R_b[..., 3, 3]");
-  LIESVF_UNARY("s2_exp", Tr<2>, Tr<3>, Finite, "v", g::exp(x), "v[..., 2] -> [sin|v| v/|v|; cos|v|] (at e_z)");
-  LIESVF_UNARY("s2_log", Tr<3>, Tr<2>, Unit, "x", g::log(x), "x[..., 3] -> v[..., 2] (at e_z)");
-  LIESVF_UNARY("s2_exp_derivative", Tr<2>, B32, Finite, "v", g::exp_derivative(x),
-               "v[..., 2] -> d[sin|v| v/|v|; cos|v|]/dv [..., 3, 2]");
+  using V = Tr<2>;
+  using X = Tr<3>;
+  const auto un = [&](const char* fn, const char* arg, auto in_out, auto chk, auto f, const char* doc) {
+    using IO = decltype(in_out);
+    m.def(fn, [fn, arg, chk, f](const Array& a) { return unary<typename IO::In, typename IO::Out>(fn, arg, a, chk, f); },
+          py::arg(arg), doc);
+  };
+  const auto bin = [&](const char* fn, const char* an, const char* bn, auto in_out, auto ca, auto f, const char* doc) {
+    using IO = decltype(in_out);
+    m.def(
+        fn,
+        [fn, an, bn, ca, f](const Array& a, const Array& b) {
+          return binary<typename IO::In, X, typename IO::Out>(fn, an, bn, a, b, ca, Unit{}, f);
+        },
+        py::arg(an), py::arg(bn), doc);
+  };
+  // (v, base) / (x, base): the argument order of liesvf.lie.S2, liesvf.lie.torch and s2::exp(v, base).
+  bin("s2_exp_at", "v", "base", InOut<V, X>{}, Finite{}, [](const auto& v, const auto& b) { return g::exp(v, b); },
+      "v[..., 2], base[..., 3] -> x[..., 3] = R_b [sin|v| v/|v|; cos|v|]");
+  bin("s2_log_at", "x", "base", InOut<X, V>{}, Unit{}, [](const auto& x, const auto& b) { return g::log(x, b); },
+      "x[..., 3], base[..., 3] -> v[..., 2], |v| in [0, pi]");
+  un("s2_tangent_basis", "base", InOut<X, Tr<3, 2>>{}, Unit{}, [](const auto& b) { return g::tangent_basis(b); },
+     "base[..., 3] -> [e1, e2][..., 3, 2] (first two columns of R_b)");
+  un("s2_base_rotation", "base", InOut<X, Tr<3, 3>>{}, Unit{}, [](const auto& b) { return g::base_rotation(b); },
+     "base[..., 3] -> R_b[..., 3, 3]");
+  un("s2_exp", "v", InOut<V, X>{}, Finite{}, [](const auto& v) { return g::exp(v); },
+     "v[..., 2] -> [sin|v| v/|v|; cos|v|] (at e_z)");
+  un("s2_log", "x", InOut<X, V>{}, Unit{}, [](const auto& x) { return g::log(x); }, "x[..., 3] -> v[..., 2] (at e_z)");
+  un("s2_exp_derivative", "v", InOut<V, Tr<3, 2>>{}, Finite{}, [](const auto& v) { return g::exp_derivative(v); },
+     "v[..., 2] -> d[sin|v| v/|v|; cos|v|]/dv [..., 3, 2]");
   m.def("s2_is_valid", [](const Array& a, double tol) {
-    return validity<Tr<3>>("s2_is_valid", a, tol, [](const auto& x, double t) { return g::is_valid(x, t); });
+    return validity<X>("s2_is_valid", a, tol, [](const auto& x, double t) { return g::is_valid(x, t); });
   }, py::arg("x"), py::arg("tol") = liesvf::lie::kDefaultTolerance);
 }
-
-#undef LIESVF_UNARY
-#undef LIESVF_BINARY
 
 }  // namespace
 
@@ -320,10 +336,14 @@ void bind_lie(py::module_& m) {
       "(docs/conventions.md). Wrong shapes raise ShapeError, NaN/inf, non-orthonormal rotations and non-unit S2 "
       "points raise DomainError (both ValueError).");
   lie.attr("DEFAULT_TOLERANCE") = liesvf::lie::kDefaultTolerance;
-  bind_so2(lie);
-  bind_so3(lie);
-  bind_se2(lie);
-  bind_se3(lie);
+  py::dict groups;
+  bind_group<liesvf::lie::SO2>(lie, groups);
+  bind_group<liesvf::lie::SO3>(lie, groups);
+  bind_group<liesvf::lie::SE2>(lie, groups);
+  bind_group<liesvf::lie::SE3>(lie, groups);
+  // {name: facts} of the matrix groups, from their C++ structs (liesvf/lie/group_base.hpp): liesvf.lie builds
+  // its classes from it.
+  lie.attr("GROUPS") = groups;
   bind_s2(lie);
 }
 

@@ -72,7 +72,7 @@ inline std::vector<Eigen::MatrixXd> poses_in_domain(const liesvf::VectorField& f
       }
       case liesvf::Group::S2: {
         const Eigen::Vector2d v(u(rng), u(rng));
-        x = liesvf::s2::exp_at(Eigen::Vector3d(T.col(0)), Eigen::Vector2d(v * 0.5 * liesvf::lie::pi<double>()));
+        x = liesvf::s2::exp(Eigen::Vector2d(v * 0.5 * liesvf::lie::pi<double>()), Eigen::Vector3d(T.col(0)));
         break;
       }
     }

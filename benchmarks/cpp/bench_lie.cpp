@@ -1,8 +1,10 @@
 // Lie maps per group (Exp, Log, left Jacobian and its inverse, adjoint): mean time per call over a rotating set
 // of 256 random arguments (angles up to 3, so both the closed forms and, rarely, the series branches run).
+// SO(2) timings are of the 1 x 1 struct maps (lie::SO2), a little above the scalar so2:: functions.
 #include <benchmark/benchmark.h>
 
 #include <random>
+#include <string>
 #include <vector>
 
 #include "bench_common.hpp"
@@ -34,97 +36,64 @@ void cycle(benchmark::State& st, const Args& args, Fn fn) {
   st.SetItemsProcessed(st.iterations());
 }
 
-// --- SO2
-void BM_SO2_Exp(benchmark::State& st) {
-  const auto t = tangents<1>(3.0);
-  cycle(st, t, [](const Eigen::Matrix<double, 1, 1>& x) { return so2::exp(x(0)); });
+// One set of benchmarks per group, from the group structs (liesvf/lie/group_base.hpp): BM_<group>_<map>.
+template <class G>
+std::vector<typename G::template Tangent<double>> group_tangents() {
+  // Angles up to ~3 for SO(2), 1.7 rad per axis for SO(3); unit scale for the rigid groups.
+  return tangents<G::kDof>(G::kRigid ? 1.0 : G::kRotDof == 1 ? 3.0 : 1.7);
 }
-void BM_SO2_Log(benchmark::State& st) {
-  std::vector<Eigen::Matrix2d> R;
-  for (const auto& x : tangents<1>(3.0)) R.push_back(so2::exp(x(0)));
-  cycle(st, R, [](const Eigen::Matrix2d& r) { return so2::log(r); });
+template <class G>
+std::vector<typename G::template Pose<double>> group_poses() {
+  std::vector<typename G::template Pose<double>> X;
+  for (const auto& x : group_tangents<G>()) X.push_back(G::exp(x));
+  return X;
 }
-// --- SO3
-void BM_SO3_Exp(benchmark::State& st) {
-  cycle(st, tangents<3>(1.7), [](const Eigen::Vector3d& w) { return so3::exp(w); });
+template <class G>
+void register_group() {
+  using T = typename G::template Tangent<double>;
+  using P = typename G::template Pose<double>;
+  const std::string name = std::string("BM_") + G::kName + "_";
+  benchmark::RegisterBenchmark((name + "Exp").c_str(), [](benchmark::State& st) {
+    cycle(st, group_tangents<G>(), [](const T& x) { return G::exp(x); });
+  });
+  benchmark::RegisterBenchmark((name + "Log").c_str(), [](benchmark::State& st) {
+    cycle(st, group_poses<G>(), [](const P& X) { return G::log(X); });
+  });
+  benchmark::RegisterBenchmark((name + "LeftJacobian").c_str(), [](benchmark::State& st) {
+    cycle(st, group_tangents<G>(), [](const T& x) { return G::left_jacobian(x); });
+  });
+  benchmark::RegisterBenchmark((name + "LeftJacobianInv").c_str(), [](benchmark::State& st) {
+    cycle(st, group_tangents<G>(), [](const T& x) { return G::left_jacobian_inv(x); });
+  });
+  benchmark::RegisterBenchmark((name + "Adjoint").c_str(), [](benchmark::State& st) {
+    cycle(st, group_poses<G>(), [](const P& X) { return G::adjoint(X); });
+  });
 }
-void BM_SO3_Log(benchmark::State& st) {
-  std::vector<Eigen::Matrix3d> R;
-  for (const auto& w : tangents<3>(1.7)) R.push_back(so3::exp(w));
-  cycle(st, R, [](const Eigen::Matrix3d& r) { return so3::log(r); });
-}
-void BM_SO3_LeftJacobian(benchmark::State& st) {
-  cycle(st, tangents<3>(1.7), [](const Eigen::Vector3d& w) { return so3::left_jacobian(w); });
-}
-void BM_SO3_LeftJacobianInv(benchmark::State& st) {
-  cycle(st, tangents<3>(1.7), [](const Eigen::Vector3d& w) { return so3::left_jacobian_inv(w); });
-}
-// --- SE2
-void BM_SE2_Exp(benchmark::State& st) {
-  cycle(st, tangents<3>(1.0), [](const Eigen::Vector3d& x) { return se2::exp(x); });
-}
-void BM_SE2_Log(benchmark::State& st) {
-  std::vector<Eigen::Matrix3d> H;
-  for (const auto& x : tangents<3>(1.0)) H.push_back(se2::exp(x));
-  cycle(st, H, [](const Eigen::Matrix3d& h) { return se2::log(h); });
-}
-void BM_SE2_LeftJacobian(benchmark::State& st) {
-  cycle(st, tangents<3>(1.0), [](const Eigen::Vector3d& x) { return se2::left_jacobian(x); });
-}
-void BM_SE2_Adjoint(benchmark::State& st) {
-  std::vector<Eigen::Matrix3d> H;
-  for (const auto& x : tangents<3>(1.0)) H.push_back(se2::exp(x));
-  cycle(st, H, [](const Eigen::Matrix3d& h) { return se2::adjoint(h); });
-}
-// --- SE3
-void BM_SE3_Exp(benchmark::State& st) {
-  cycle(st, tangents<6>(1.0), [](const Eigen::Matrix<double, 6, 1>& x) { return se3::exp(x); });
-}
-void BM_SE3_Log(benchmark::State& st) {
-  std::vector<Eigen::Matrix4d> H;
-  for (const auto& x : tangents<6>(1.0)) H.push_back(se3::exp(x));
-  cycle(st, H, [](const Eigen::Matrix4d& h) { return se3::log(h); });
-}
-void BM_SE3_LeftJacobian(benchmark::State& st) {
-  cycle(st, tangents<6>(1.0), [](const Eigen::Matrix<double, 6, 1>& x) { return se3::left_jacobian(x); });
-}
-void BM_SE3_LeftJacobianInv(benchmark::State& st) {
-  cycle(st, tangents<6>(1.0), [](const Eigen::Matrix<double, 6, 1>& x) { return se3::left_jacobian_inv(x); });
-}
-void BM_SE3_Adjoint(benchmark::State& st) {
-  std::vector<Eigen::Matrix4d> H;
-  for (const auto& x : tangents<6>(1.0)) H.push_back(se3::exp(x));
-  cycle(st, H, [](const Eigen::Matrix4d& h) { return se3::adjoint(h); });
-}
+
 // --- S2
 void BM_S2_ExpAt(benchmark::State& st) {
   const Eigen::Vector3d b = Eigen::Vector3d(0.3, -0.2, 0.9).normalized();
-  cycle(st, tangents<2>(1.5), [&](const Eigen::Vector2d& v) { return s2::exp_at(b, v); });
+  cycle(st, tangents<2>(1.5), [&](const Eigen::Vector2d& v) { return s2::exp(v, b); });
 }
 void BM_S2_LogAt(benchmark::State& st) {
   const Eigen::Vector3d b = Eigen::Vector3d(0.3, -0.2, 0.9).normalized();
   std::vector<Eigen::Vector3d> X;
-  for (const auto& v : tangents<2>(1.5)) X.push_back(s2::exp_at(b, v));
-  cycle(st, X, [&](const Eigen::Vector3d& x) { return s2::log_at(b, x); });
+  for (const auto& v : tangents<2>(1.5)) X.push_back(s2::exp(v, b));
+  cycle(st, X, [&](const Eigen::Vector3d& x) { return s2::log(x, b); });
 }
 
-BENCHMARK(BM_SO2_Exp);
-BENCHMARK(BM_SO2_Log);
-BENCHMARK(BM_SO3_Exp);
-BENCHMARK(BM_SO3_Log);
-BENCHMARK(BM_SO3_LeftJacobian);
-BENCHMARK(BM_SO3_LeftJacobianInv);
-BENCHMARK(BM_SE2_Exp);
-BENCHMARK(BM_SE2_Log);
-BENCHMARK(BM_SE2_LeftJacobian);
-BENCHMARK(BM_SE2_Adjoint);
-BENCHMARK(BM_SE3_Exp);
-BENCHMARK(BM_SE3_Log);
-BENCHMARK(BM_SE3_LeftJacobian);
-BENCHMARK(BM_SE3_LeftJacobianInv);
-BENCHMARK(BM_SE3_Adjoint);
 BENCHMARK(BM_S2_ExpAt);
 BENCHMARK(BM_S2_LogAt);
 }  // namespace
 
-BENCHMARK_MAIN();
+int main(int argc, char** argv) {
+  register_group<lie::SO2>();
+  register_group<lie::SO3>();
+  register_group<lie::SE2>();
+  register_group<lie::SE3>();
+  benchmark::Initialize(&argc, argv);
+  if (benchmark::ReportUnrecognizedArguments(argc, argv)) return 1;
+  benchmark::RunSpecifiedBenchmarks();
+  benchmark::Shutdown();
+  return 0;
+}

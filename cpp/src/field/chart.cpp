@@ -117,7 +117,7 @@ void chart_impl(const FieldModel& m, const PoseRef& x, const Frame& f, Vector& z
     }
     case Group::S2: {
       const Eigen::Vector3d p = x.col(0).head<3>();
-      z = s2::log_at(f.p, p);
+      z = s2::log(p, f.p);
       break;
     }
   }

@@ -1,5 +1,5 @@
-// Tests of the Lie-group core (cpp/include/liesvf/lie). One typed suite runs over SO(2), SO(3), SE(2), SE(3)
-// through a traits struct per group; S2 and the scalar coefficients have their own tests.
+// Tests of the Lie-group core (cpp/include/liesvf/lie). One typed suite runs over the library's group structs
+// lie::SO2, SO3, SE2, SE3 (group_base.hpp); S2 and the scalar coefficients have their own tests.
 // References are independent of the code under test where it matters:
 //   - Exp against the matrix exponential of hat(xi) (Eigen's expm, long double);
 //   - every Jacobian against central finite differences of its defining relation, evaluated in long double;
@@ -83,240 +83,73 @@ Band band_of(int i) { return static_cast<Band>(i % 3); }
 const char* band_name(Band b) { return b == Band::Near0 ? "near0" : b == Band::NearPi ? "nearpi" : "generic"; }
 
 // ---------------------------------------------------------------------------------------------------------------
-// Traits: one struct per group, the typed suite only talks to these.
+// The typed suite runs over the library's group structs (liesvf/lie/group_base.hpp): their sizes and maps, plus
+// the samplers below, written once from those sizes (a rotation part of a given angle, a translation part).
 // ---------------------------------------------------------------------------------------------------------------
-struct SO2G {
-  static constexpr const char* kName = "SO2";
-  static constexpr int kDim = 1, kN = 2, kRot = 2;
-  static constexpr bool kSE = false;
-  template <class S>
-  using T = Eigen::Matrix<S, 1, 1>;
-  template <class S>
-  using P = Eigen::Matrix<S, 2, 2>;
-  template <class S>
-  using J = Eigen::Matrix<S, 1, 1>;
-  template <class S>
-  static P<S> exp(const T<S>& x) { return so2::exp(x(0)); }
-  template <class S>
-  static T<S> log(const P<S>& X) { return T<S>::Constant(so2::log(X)); }
-  template <class S>
-  static P<S> hat(const T<S>& x) { return so2::hat(x(0)); }
-  template <class S>
-  static T<S> vee(const P<S>& X) { return T<S>::Constant(so2::vee(X)); }
-  template <class S>
-  static J<S> ad(const P<S>& X) { return J<S>::Constant(so2::adjoint(X)); }
-  template <class S>
-  static J<S> jl(const T<S>& x) { return J<S>::Constant(so2::left_jacobian(x(0))); }
-  template <class S>
-  static J<S> jr(const T<S>& x) { return J<S>::Constant(so2::right_jacobian(x(0))); }
-  template <class S>
-  static J<S> jli(const T<S>& x) { return J<S>::Constant(so2::left_jacobian_inv(x(0))); }
-  template <class S>
-  static J<S> jri(const T<S>& x) { return J<S>::Constant(so2::right_jacobian_inv(x(0))); }
-  template <class S>
-  static P<S> inv(const P<S>& X) { return so2::inverse(X); }
-  template <class S>
-  static P<S> compose(const P<S>& A, const P<S>& B) { return so2::compose(A, B); }
-  template <class S>
-  static bool valid(const P<S>& X, double tol) { return so2::is_valid(X, tol); }
-  template <class S>
-  static void validate(const P<S>& X) { so2::validate(X); }
-  static double angle(const T<double>& x) { return std::abs(x(0)); }
-  static T<double> tangent(std::mt19937_64& g, double theta) {
-    return T<double>::Constant(std::uniform_int_distribution<int>(0, 1)(g) ? theta : -theta);
-  }
-  /// An exact rotation by pi, and the principal Log the convention prescribes for it.
-  static P<double> pose_at_pi(std::mt19937_64&, T<double>& expected) {
-    expected(0) = kPi;
-    return -P<double>::Identity();
-  }
-  /// The acting point-dimension part: act(X, p) against the homogeneous product.
-  static double act_err(std::mt19937_64& g, const P<double>& X) {
-    const Eigen::Vector2d p = (3 * random_unit3(g)).head<2>();
-    return max_abs_diff(so2::act(X, p), X * p);
-  }
-};
-
-struct SO3G {
-  static constexpr const char* kName = "SO3";
-  static constexpr int kDim = 3, kN = 3, kRot = 3;
-  static constexpr bool kSE = false;
-  template <class S>
-  using T = Eigen::Matrix<S, 3, 1>;
-  template <class S>
-  using P = Eigen::Matrix<S, 3, 3>;
-  template <class S>
-  using J = Eigen::Matrix<S, 3, 3>;
-  template <class S>
-  static P<S> exp(const T<S>& x) { return so3::exp(x); }
-  template <class S>
-  static T<S> log(const P<S>& X) { return so3::log(X); }
-  template <class S>
-  static P<S> hat(const T<S>& x) { return so3::hat(x); }
-  template <class S>
-  static T<S> vee(const P<S>& X) { return so3::vee(X); }
-  template <class S>
-  static J<S> ad(const P<S>& X) { return so3::adjoint(X); }
-  template <class S>
-  static J<S> jl(const T<S>& x) { return so3::left_jacobian(x); }
-  template <class S>
-  static J<S> jr(const T<S>& x) { return so3::right_jacobian(x); }
-  template <class S>
-  static J<S> jli(const T<S>& x) { return so3::left_jacobian_inv(x); }
-  template <class S>
-  static J<S> jri(const T<S>& x) { return so3::right_jacobian_inv(x); }
-  template <class S>
-  static P<S> inv(const P<S>& X) { return so3::inverse(X); }
-  template <class S>
-  static P<S> compose(const P<S>& A, const P<S>& B) { return so3::compose(A, B); }
-  template <class S>
-  static bool valid(const P<S>& X, double tol) { return so3::is_valid(X, tol); }
-  template <class S>
-  static void validate(const P<S>& X) { so3::validate(X); }
-  static double angle(const T<double>& x) { return x.norm(); }
-  static T<double> tangent(std::mt19937_64& g, double theta) { return theta * random_unit3(g); }
-  static P<double> pose_at_pi(std::mt19937_64& g, T<double>& expected) {
-    Eigen::Vector3d n = random_unit3(g);
-    if (g() % 4 == 0) n = Eigen::Vector3d::Unit(int(g() % 3)) * (g() % 2 ? 1.0 : -1.0);  // axis-aligned cases
-    Eigen::Matrix3d R = 2 * n * n.transpose() - Eigen::Matrix3d::Identity();
-    R = (R + R.transpose()).eval() / 2;  // exactly symmetric: the angle is exactly pi
-    int k = 0;
-    n.cwiseAbs().maxCoeff(&k);
-    expected = kPi * (n(k) > 0 ? n : Eigen::Vector3d(-n));
-    return R;
-  }
-  static double act_err(std::mt19937_64& g, const P<double>& X) {
-    const Eigen::Vector3d p = 3 * random_unit3(g);
-    return max_abs_diff(so3::act(X, p), X * p);
-  }
-};
-
-struct SE2G {
-  static constexpr const char* kName = "SE2";
-  static constexpr int kDim = 3, kN = 3, kRot = 2;
-  static constexpr bool kSE = true;
-  template <class S>
-  using T = Eigen::Matrix<S, 3, 1>;
-  template <class S>
-  using P = Eigen::Matrix<S, 3, 3>;
-  template <class S>
-  using J = Eigen::Matrix<S, 3, 3>;
-  template <class S>
-  static P<S> exp(const T<S>& x) { return se2::exp(x); }
-  template <class S>
-  static T<S> log(const P<S>& X) { return se2::log(X); }
-  template <class S>
-  static P<S> hat(const T<S>& x) { return se2::hat(x); }
-  template <class S>
-  static T<S> vee(const P<S>& X) { return se2::vee(X); }
-  template <class S>
-  static J<S> ad(const P<S>& X) { return se2::adjoint(X); }
-  template <class S>
-  static J<S> jl(const T<S>& x) { return se2::left_jacobian(x); }
-  template <class S>
-  static J<S> jr(const T<S>& x) { return se2::right_jacobian(x); }
-  template <class S>
-  static J<S> jli(const T<S>& x) { return se2::left_jacobian_inv(x); }
-  template <class S>
-  static J<S> jri(const T<S>& x) { return se2::right_jacobian_inv(x); }
-  template <class S>
-  static P<S> inv(const P<S>& X) { return se2::inverse(X); }
-  template <class S>
-  static P<S> compose(const P<S>& A, const P<S>& B) { return se2::compose(A, B); }
-  template <class S>
-  static bool valid(const P<S>& X, double tol) { return se2::is_valid(X, tol); }
-  template <class S>
-  static void validate(const P<S>& X) { se2::validate(X); }
-  static double angle(const T<double>& x) { return std::abs(x(2)); }
-  static T<double> tangent(std::mt19937_64& g, double theta) {
-    std::normal_distribution<double> n(0, 1);
-    const double scale = log_uniform(g, 1e-6, 5.0);
-    return T<double>(scale * n(g), scale * n(g), std::uniform_int_distribution<int>(0, 1)(g) ? theta : -theta);
-  }
-  static P<double> pose_at_pi(std::mt19937_64& g, T<double>& expected) {
-    std::normal_distribution<double> n(0, 1);
-    P<double> H = P<double>::Identity();
-    H.topLeftCorner<2, 2>() = -Eigen::Matrix2d::Identity();
-    H(0, 2) = n(g);
-    H(1, 2) = n(g);
-    // V(pi)^-1 = [[0, pi/2], [-pi/2, 0]] (hc(pi) = 0).
-    expected << kPi / 2 * H(1, 2), -kPi / 2 * H(0, 2), kPi;
-    return H;
-  }
-  static double act_err(std::mt19937_64& g, const P<double>& X) {
-    const Eigen::Vector3d p3 = 3 * random_unit3(g);
-    const Eigen::Vector2d p = p3.head<2>();
-    return max_abs_diff(se2::act(X, p), (X * Eigen::Vector3d(p(0), p(1), 1)).head<2>());
-  }
-};
-
-struct SE3G {
-  static constexpr const char* kName = "SE3";
-  static constexpr int kDim = 6, kN = 4, kRot = 3;
-  static constexpr bool kSE = true;
-  template <class S>
-  using T = Eigen::Matrix<S, 6, 1>;
-  template <class S>
-  using P = Eigen::Matrix<S, 4, 4>;
-  template <class S>
-  using J = Eigen::Matrix<S, 6, 6>;
-  template <class S>
-  static P<S> exp(const T<S>& x) { return se3::exp(x); }
-  template <class S>
-  static T<S> log(const P<S>& X) { return se3::log(X); }
-  template <class S>
-  static P<S> hat(const T<S>& x) { return se3::hat(x); }
-  template <class S>
-  static T<S> vee(const P<S>& X) { return se3::vee(X); }
-  template <class S>
-  static J<S> ad(const P<S>& X) { return se3::adjoint(X); }
-  template <class S>
-  static J<S> jl(const T<S>& x) { return se3::left_jacobian(x); }
-  template <class S>
-  static J<S> jr(const T<S>& x) { return se3::right_jacobian(x); }
-  template <class S>
-  static J<S> jli(const T<S>& x) { return se3::left_jacobian_inv(x); }
-  template <class S>
-  static J<S> jri(const T<S>& x) { return se3::right_jacobian_inv(x); }
-  template <class S>
-  static P<S> inv(const P<S>& X) { return se3::inverse(X); }
-  template <class S>
-  static P<S> compose(const P<S>& A, const P<S>& B) { return se3::compose(A, B); }
-  template <class S>
-  static bool valid(const P<S>& X, double tol) { return se3::is_valid(X, tol); }
-  template <class S>
-  static void validate(const P<S>& X) { se3::validate(X); }
-  static double angle(const T<double>& x) { return x.tail<3>().norm(); }
-  static T<double> tangent(std::mt19937_64& g, double theta) {
-    T<double> x;
-    x << log_uniform(g, 1e-6, 5.0) * random_unit3(g), theta * random_unit3(g);
-    return x;
-  }
-  static P<double> pose_at_pi(std::mt19937_64& g, T<double>& expected) {
-    Eigen::Vector3d w;
-    const Eigen::Matrix3d R = SO3G::pose_at_pi(g, w);
-    P<double> H = P<double>::Identity();
-    H.topLeftCorner<3, 3>() = R;
-    H.topRightCorner<3, 1>() = 2 * random_unit3(g);
-    // J_l^SO3(w) v = p, solved with the forward Jacobian (not the closed-form inverse under test).
-    expected << so3::left_jacobian(w).lu().solve(Eigen::Vector3d(H.topRightCorner<3, 1>())), w;
-    return H;
-  }
-  static double act_err(std::mt19937_64& g, const P<double>& X) {
-    const Eigen::Vector3d p = 3 * random_unit3(g);
-    return max_abs_diff(se3::act(X, p), (X * Eigen::Vector4d(p(0), p(1), p(2), 1)).head<3>());
-  }
-};
-
 template <class G>
 class LieGroup : public ::testing::Test {
  protected:
-  std::mt19937_64 g{0x5eed + G::kDim * 7 + G::kN};
-  typename G::template T<double> sample(int i) { return G::tangent(g, random_angle(g, band_of(i))); }
-  static typename G::template T<LD> L(const typename G::template T<double>& x) { return x.template cast<LD>(); }
+  using Tan = typename G::template Tangent<double>;
+  using Pose = typename G::template Pose<double>;
+  std::mt19937_64 g{0x5eed + G::kDof * 7 + G::kPoseRows};
+
+  /// A rotation part with angle theta (random sign / axis) and, for a rigid motion, a random translation part.
+  Tan tangent(double theta) {
+    Tan x;
+    if constexpr (G::kRotDof == 1) {
+      x(G::kRotBegin) = std::uniform_int_distribution<int>(0, 1)(g) ? theta : -theta;
+    } else {
+      x.template segment<3>(G::kRotBegin) = theta * random_unit3(g);
+    }
+    std::normal_distribution<double> n(0, 1);
+    const double scale = log_uniform(g, 1e-6, 5.0);
+    for (int k = 0; k < G::kPosDof; ++k) x(k) = scale * n(g);
+    return x;
+  }
+  Tan sample(int i) { return tangent(random_angle(g, band_of(i))); }
+  static typename G::template Tangent<LD> L(const Tan& x) { return x.template cast<LD>(); }
   static std::string tag(const char* what) { return std::string(G::kName) + " " + what; }
+
+  /// An exact rotation by pi, and the principal Log the convention prescribes for it: SO(2) pi; SO(3) the axis
+  /// whose largest-magnitude component is positive; a rigid motion's translation part v solves V(w) v = p, with
+  /// V the forward Jacobian's rotation-only block (not the closed-form inverse under test).
+  Pose pose_at_pi(Tan& expected) {
+    Pose X = Pose::Identity();
+    expected.setZero();
+    if constexpr (G::kRotDof == 1) {
+      X.template topLeftCorner<2, 2>() = -Eigen::Matrix2d::Identity();
+      expected(G::kRotBegin) = kPi;
+    } else {
+      Eigen::Vector3d n = random_unit3(g);
+      if (g() % 4 == 0) n = Eigen::Vector3d::Unit(int(g() % 3)) * (g() % 2 ? 1.0 : -1.0);  // axis-aligned cases
+      Eigen::Matrix3d R = 2 * n * n.transpose() - Eigen::Matrix3d::Identity();
+      R = (R + R.transpose()).eval() / 2;  // exactly symmetric: the angle is exactly pi
+      int k = 0;
+      n.cwiseAbs().maxCoeff(&k);
+      X.template topLeftCorner<3, 3>() = R;
+      expected.template segment<3>(G::kRotBegin) = kPi * (n(k) > 0 ? n : Eigen::Vector3d(-n));
+    }
+    if constexpr (G::kRigid) {
+      constexpr int P = G::kPosDof;
+      std::normal_distribution<double> nd(0, 1);
+      Eigen::Matrix<double, P, 1> p;
+      for (int k = 0; k < P; ++k) p(k) = nd(g);
+      X.template topRightCorner<P, 1>() = p;
+      const Eigen::Matrix<double, P, P> V = G::left_jacobian(expected).template topLeftCorner<P, P>();
+      expected.template head<P>() = V.lu().solve(p);
+    }
+    return X;
+  }
+
+  /// act(X, p) against the (homogeneous) matrix product.
+  double act_err(const Pose& X) {
+    const Eigen::Matrix<double, G::kRotDim, 1> p = (3 * random_unit3(g)).template head<G::kRotDim>();
+    Eigen::Matrix<double, G::kPoseRows, 1> ph = Eigen::Matrix<double, G::kPoseRows, 1>::Ones();
+    ph.template head<G::kRotDim>() = p;
+    return max_abs_diff(G::act(X, p), (X * ph).template head<G::kRotDim>());
+  }
 };
-using Groups = ::testing::Types<SO2G, SO3G, SE2G, SE3G>;
+using Groups = ::testing::Types<lie::SO2, lie::SO3, lie::SE2, lie::SE3>;
 TYPED_TEST_SUITE(LieGroup, Groups);
 
 // exp(log(X)) = X for random poses; log(exp(xi)) = xi for xi inside the chart (angle < pi). Within ~1e-12 of
@@ -328,7 +161,7 @@ TYPED_TEST(LieGroup, RoundTrips) {
     const auto xi = this->sample(i);
     const auto X = G::exp(xi);
     const double e1 = max_abs_diff(G::exp(G::log(X)), X) / std::max(1.0, X.cwiseAbs().maxCoeff());
-    const double e2 = kPi - G::angle(xi) < 1e-12 ? std::abs(G::angle(G::log(X)) - G::angle(xi)) / kPi
+    const double e2 = kPi - G::rotation_angle(xi) < 1e-12 ? std::abs(G::rotation_angle(G::log(X)) - G::rotation_angle(xi)) / kPi
                                                  : rel_err(G::log(X), xi);
     w1.add(e1);
     w2.add(e2);
@@ -343,7 +176,7 @@ TYPED_TEST(LieGroup, ExpIsMatrixExponential) {
   Worst w(this->tag("exp(xi) vs expm(hat(xi)), relative"));
   for (int i = 0; i < kSamples / 5; ++i) {
     const auto xi = this->sample(i);
-    const typename G::template P<LD> ref = G::hat(this->L(xi)).exp();
+    const typename G::template Pose<LD> ref = G::hat(this->L(xi)).exp();
     const double e = rel_err(G::exp(xi), ref);
     w.add(e);
     ASSERT_LT(e, 1e-13) << "xi = " << xi.transpose();
@@ -358,11 +191,11 @@ TYPED_TEST(LieGroup, HatVeeAdjointInverseCompose) {
     const auto xi = this->sample(i);
     const auto X = G::exp(this->sample(i + 1));
     ASSERT_EQ(G::vee(G::hat(xi)), xi);
-    const auto lhs = G::hat(typename G::template T<double>(G::ad(X) * xi));
-    const typename G::template P<double> rhs = X * G::hat(xi) * G::inv(X);
+    const auto lhs = G::hat(typename G::template Tangent<double>(G::adjoint(X) * xi));
+    const typename G::template Pose<double> rhs = X * G::hat(xi) * G::inverse(X);
     const double ea = max_abs_diff(lhs, rhs) / std::max(1.0, rhs.cwiseAbs().maxCoeff());
-    const double ei = max_abs_diff(G::compose(X, G::inv(X)), G::template P<double>::Identity());
-    const double ec = G::act_err(this->g, X);
+    const double ei = max_abs_diff(G::compose(X, G::inverse(X)), G::template Pose<double>::Identity());
+    const double ec = this->act_err(X);
     wa.add(ea);
     wi.add(ei);
     wc.add(ec);
@@ -377,9 +210,9 @@ TYPED_TEST(LieGroup, HatVeeAdjointInverseCompose) {
 // the tangent via log (long double, h = 1e-6: error ~1e-12); J_l = Ad(Exp xi) J_r; J J^-1 = I.
 TYPED_TEST(LieGroup, JacobiansAgainstFiniteDifferences) {
   using G = TypeParam;
-  constexpr int D = G::kDim;
-  using JL = typename G::template J<LD>;
-  using TL = typename G::template T<LD>;
+  constexpr int D = G::kDof;
+  using JL = typename G::template Jacobian<LD>;
+  using TL = typename G::template Tangent<LD>;
   Worst wr(this->tag("J_r vs finite differences")), wl(this->tag("J_l vs finite differences"));
   Worst wad(this->tag("J_l - Ad(Exp xi) J_r")), winv(this->tag("J J^-1 - I (l and r)"));
   const LD h = 1e-6L;
@@ -387,7 +220,7 @@ TYPED_TEST(LieGroup, JacobiansAgainstFiniteDifferences) {
     const auto xi = this->sample(i);
     const TL x = this->L(xi);
     const auto X = G::exp(x);
-    const auto Xi = G::inv(X);
+    const auto Xi = G::inverse(X);
     JL fr, fl;
     for (int k = 0; k < D; ++k) {
       const TL dk = TL::Unit(k) * h;
@@ -395,10 +228,10 @@ TYPED_TEST(LieGroup, JacobiansAgainstFiniteDifferences) {
       fr.col(k) = (G::log(G::compose(Xi, Xp)) - G::log(G::compose(Xi, Xm))) / (2 * h);
       fl.col(k) = (G::log(G::compose(Xp, Xi)) - G::log(G::compose(Xm, Xi))) / (2 * h);
     }
-    const auto Jr = G::jr(xi), Jl = G::jl(xi), Jri = G::jri(xi), Jli = G::jli(xi);
+    const auto Jr = G::right_jacobian(xi), Jl = G::left_jacobian(xi), Jri = G::right_jacobian_inv(xi), Jli = G::left_jacobian_inv(xi);
     const double er = rel_err(Jr, fr, 1.0), el = rel_err(Jl, fl, 1.0);
-    const double ead = rel_err(Jl, typename G::template J<double>(G::ad(G::exp(xi)) * Jr), 1.0);
-    using JD = typename G::template J<double>;
+    const double ead = rel_err(Jl, typename G::template Jacobian<double>(G::adjoint(G::exp(xi)) * Jr), 1.0);
+    using JD = typename G::template Jacobian<double>;
     const double einv = std::max({max_abs_diff(JD(Jl * Jli), JD::Identity()), max_abs_diff(JD(Jli * Jl), JD::Identity()),
                                   max_abs_diff(JD(Jr * Jri), JD::Identity()), max_abs_diff(JD(Jri * Jr), JD::Identity())}) /
                         std::max({1.0, Jl.cwiseAbs().maxCoeff(), Jli.cwiseAbs().maxCoeff()});
@@ -422,15 +255,15 @@ TYPED_TEST(LieGroup, HardBandsAgainstLongDouble) {
     Worst wj(this->tag(("J_l, J_r" + b).c_str())), wji(this->tag(("J_l^-1, J_r^-1" + b).c_str()));
     Worst wad(this->tag(("Ad" + b).c_str()));
     for (int i = 0; i < kSamples; ++i) {
-      const auto xi = G::tangent(this->g, random_angle(this->g, band));
+      const auto xi = this->tangent(random_angle(this->g, band));
       const auto x = this->L(xi);
       const auto X = G::exp(xi);
-      const typename G::template P<LD> XL = X.template cast<LD>();
+      const typename G::template Pose<LD> XL = X.template cast<LD>();
       const double e[] = {rel_err(X, G::exp(x)),
                           rel_err(G::log(X), G::log(XL)),
-                          std::max(rel_err(G::jl(xi), G::jl(x)), rel_err(G::jr(xi), G::jr(x))),
-                          std::max(rel_err(G::jli(xi), G::jli(x)), rel_err(G::jri(xi), G::jri(x))),
-                          rel_err(G::ad(X), G::ad(XL))};
+                          std::max(rel_err(G::left_jacobian(xi), G::left_jacobian(x)), rel_err(G::right_jacobian(xi), G::right_jacobian(x))),
+                          std::max(rel_err(G::left_jacobian_inv(xi), G::left_jacobian_inv(x)), rel_err(G::right_jacobian_inv(xi), G::right_jacobian_inv(x))),
+                          rel_err(G::adjoint(X), G::adjoint(XL))};
       we.add(e[0]);
       wlg.add(e[1]);
       wj.add(e[2]);
@@ -446,16 +279,16 @@ TYPED_TEST(LieGroup, ExactZeroAndPi) {
   using G = TypeParam;
   for (int i = 0; i < 200; ++i) {
     for (double theta : {0.0, kPi, -0.0}) {
-      auto xi = G::tangent(this->g, theta);
+      auto xi = this->tangent(theta);
       if (i == 0) xi.setZero();
       const auto X = G::exp(xi);
-      ASSERT_TRUE(finite(X) && finite(G::log(X)) && finite(G::jl(xi)) && finite(G::jr(xi)) && finite(G::jli(xi)) &&
-                  finite(G::jri(xi)) && finite(G::ad(X)))
+      ASSERT_TRUE(finite(X) && finite(G::log(X)) && finite(G::left_jacobian(xi)) && finite(G::right_jacobian(xi)) && finite(G::left_jacobian_inv(xi)) &&
+                  finite(G::right_jacobian_inv(xi)) && finite(G::adjoint(X)))
           << "xi = " << xi.transpose();
       ASSERT_LT(max_abs_diff(G::exp(G::log(X)), X), 1e-13);
     }
-    typename G::template T<double> expected;
-    const auto X = G::pose_at_pi(this->g, expected);
+    typename G::template Tangent<double> expected;
+    const auto X = this->pose_at_pi(expected);
     const auto lx = G::log(X);
     ASSERT_TRUE(finite(lx));
     ASSERT_LT(max_abs_diff(lx, expected), 1e-13) << "log = " << lx.transpose() << " expected " << expected.transpose();
@@ -465,33 +298,33 @@ TYPED_TEST(LieGroup, ExactZeroAndPi) {
 // Validation: accepts poses within tolerance, rejects NaN, inf, non-orthonormal, reflections (and bad bottom rows).
 TYPED_TEST(LieGroup, Validation) {
   using G = TypeParam;
-  using P = typename G::template P<double>;
+  using P = typename G::template Pose<double>;
   for (int i = 0; i < 100; ++i) {
     const P X = G::exp(this->sample(i));
-    EXPECT_TRUE(G::valid(X, lie::kDefaultTolerance));
+    EXPECT_TRUE(G::is_valid(X, lie::kDefaultTolerance));
     EXPECT_NO_THROW(G::validate(X));
     P Y = X;
     Y(0, 0) += 1e-8;  // within tolerance
-    EXPECT_TRUE(G::valid(Y, lie::kDefaultTolerance));
+    EXPECT_TRUE(G::is_valid(Y, lie::kDefaultTolerance));
     Y(0, 0) += 1e-4;
-    EXPECT_FALSE(G::valid(Y, lie::kDefaultTolerance));
+    EXPECT_FALSE(G::is_valid(Y, lie::kDefaultTolerance));
     EXPECT_THROW(G::validate(Y), DomainError);
     for (double bad : {std::numeric_limits<double>::quiet_NaN(), std::numeric_limits<double>::infinity()}) {
       Y = X;
-      Y(G::kN - 1, 0) = bad;
-      EXPECT_FALSE(G::valid(Y, lie::kDefaultTolerance));
+      Y(G::kPoseRows - 1, 0) = bad;
+      EXPECT_FALSE(G::is_valid(Y, lie::kDefaultTolerance));
       EXPECT_THROW(G::validate(Y), DomainError);
     }
     Y = X;
-    Y.block(0, 0, G::kRot, 1) *= -1;  // a reflection: orthonormal, det = -1
-    EXPECT_FALSE(G::valid(Y, lie::kDefaultTolerance));
+    Y.block(0, 0, G::kRotDim, 1) *= -1;  // a reflection: orthonormal, det = -1
+    EXPECT_FALSE(G::is_valid(Y, lie::kDefaultTolerance));
     EXPECT_THROW(G::validate(Y), DomainError);
-    if (G::kSE) {  // the bottom row must be [0 ... 0 1]
+    if (G::kRigid) {  // the bottom row must be [0 ... 0 1]
       Y = X;
-      Y(G::kN - 1, G::kN - 1) = 1 + 1e-3;
+      Y(G::kPoseRows - 1, G::kPoseRows - 1) = 1 + 1e-3;
       EXPECT_THROW(G::validate(Y), DomainError);
       Y = X;
-      Y(G::kN - 1, 0) = 1e-3;
+      Y(G::kPoseRows - 1, 0) = 1e-3;
       EXPECT_THROW(G::validate(Y), DomainError);
     }
   }
@@ -650,16 +483,16 @@ TEST(S2, ExpLogRoundTrips) {
   std::mt19937_64 g(13);
   std::uniform_real_distribution<double> u(0, 1);
   // Absolute errors: a displacement below eps cannot be represented by the ambient point x near b.
-  Worst w1("S2 log_at(b, exp_at(b, v)) - v, max-abs"), w2("S2 exp_at(b, log_at(b, x)) - x"), w3("S2 |exp_at| - 1");
+  Worst w1("S2 log(exp(v, b), b) - v, max-abs"), w2("S2 exp(log(x, b), b) - x"), w3("S2 |exp(v, b)| - 1");
   for (int i = 0; i < kSamples; ++i) {
     const Eigen::Vector3d b = random_base(g, i);
     const double r = i % 3 == 0 ? log_uniform(g, 1e-300, 1e-6) : i % 3 == 1 ? (kPi - 0.01) * u(g) : kPi - log_uniform(g, 1e-2, 1);
     const double phi = 2 * kPi * u(g);
     const Eigen::Vector2d v(r * std::cos(phi), r * std::sin(phi));
-    const Eigen::Vector3d x = s2::exp_at(b, v);
-    const double e1 = max_abs_diff(s2::log_at(b, x), v);
+    const Eigen::Vector3d x = s2::exp(v, b);
+    const double e1 = max_abs_diff(s2::log(x, b), v);
     const Eigen::Vector3d y = random_base(g, i + 1);
-    const double e2 = max_abs_diff(s2::exp_at(b, s2::log_at(b, y)), y);
+    const double e2 = max_abs_diff(s2::exp(s2::log(y, b), b), y);
     const double e3 = std::abs(x.norm() - 1);
     w1.add(e1);
     w2.add(e2);
@@ -675,15 +508,29 @@ TEST(S2, ExpLogRoundTrips) {
 TEST(S2, AntipodeAndSpecialPoints) {
   for (const Eigen::Vector3d& b : {Eigen::Vector3d(Eigen::Vector3d::UnitZ()), Eigen::Vector3d(-Eigen::Vector3d::UnitZ()),
                                    Eigen::Vector3d(Eigen::Vector3d::UnitX()), Eigen::Vector3d(-Eigen::Vector3d::UnitY())}) {
-    EXPECT_EQ(s2::log_at(b, Eigen::Vector3d(-b)), Eigen::Vector2d(kPi, 0)) << b.transpose();
-    EXPECT_EQ(s2::log_at(b, b), Eigen::Vector2d::Zero()) << b.transpose();
-    EXPECT_TRUE(finite(s2::exp_at(b, Eigen::Vector2d(kPi, 0))));
-    EXPECT_LT(max_abs_diff(s2::exp_at(b, Eigen::Vector2d(kPi, 0)), -b), 1e-15);
+    EXPECT_EQ(s2::log(Eigen::Vector3d(-b), b), Eigen::Vector2d(kPi, 0)) << b.transpose();
+    EXPECT_EQ(s2::log(b, b), Eigen::Vector2d::Zero()) << b.transpose();
+    EXPECT_TRUE(finite(s2::exp(Eigen::Vector2d(kPi, 0), b)));
+    EXPECT_LT(max_abs_diff(s2::exp(Eigen::Vector2d(kPi, 0), b), -b), 1e-15);
     EXPECT_TRUE(finite(s2::exp_derivative(Eigen::Vector2d::Zero())));
   }
-  // Slightly non-unit inputs: exp_at still lands on the sphere.
+  // Slightly non-unit inputs: exp(v, b) still lands on the sphere.
   const Eigen::Vector3d b = Eigen::Vector3d(0.3, -0.4, 0.866).normalized() * (1 + 1e-7);
-  EXPECT_LT(std::abs(s2::exp_at(b, Eigen::Vector2d(0.5, 0.2)).norm() - 1), 1e-15);
+  EXPECT_LT(std::abs(s2::exp(Eigen::Vector2d(0.5, 0.2), b).norm() - 1), 1e-15);
+}
+
+// The deprecated base-first spellings give exactly what exp(v, b) / log(x, b) give.
+TEST(S2, DeprecatedBaseFirstSpellingsAgree) {
+  std::mt19937_64 g(19);
+  for (int i = 0; i < 1000; ++i) {
+    const Eigen::Vector3d b = random_base(g, i), y = random_base(g, i + 1);
+    const Eigen::Vector2d v = s2::log(y, b);
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wdeprecated-declarations"
+    ASSERT_EQ(s2::exp_at(b, v), s2::exp(v, b));
+    ASSERT_EQ(s2::log_at(b, y), s2::log(y, b));
+#pragma GCC diagnostic pop
+  }
 }
 
 TEST(S2, ExpDerivativeAgainstFiniteDifferences) {

@@ -28,6 +28,24 @@ namespace lie {
 /// homogeneous bottom row. Loose enough for float32-converted rotations, tight enough to reject non-rotations.
 constexpr double kDefaultTolerance = 1e-6;
 
+/// The fixed-size Eigen types the group namespaces name (so3::Mat3<S>, se3::Vec6<S>, ...).
+template <class S>
+using Mat2 = Eigen::Matrix<S, 2, 2>;
+template <class S>
+using Mat3 = Eigen::Matrix<S, 3, 3>;
+template <class S>
+using Mat4 = Eigen::Matrix<S, 4, 4>;
+template <class S>
+using Mat6 = Eigen::Matrix<S, 6, 6>;
+template <class S>
+using Mat32 = Eigen::Matrix<S, 3, 2>;
+template <class S>
+using Vec2 = Eigen::Matrix<S, 2, 1>;
+template <class S>
+using Vec3 = Eigen::Matrix<S, 3, 1>;
+template <class S>
+using Vec6 = Eigen::Matrix<S, 6, 1>;
+
 /// pi correctly rounded in S (M_PI would be double pi even for long double).
 template <class S>
 constexpr S pi() noexcept {

@@ -3,24 +3,19 @@
 // the basis (e1(b), e2(b)) = the first two columns of R_b. docs/conventions.md.
 //   R_b: the minimal rotation taking e_z to b (about e_z x b); at the south pole exactly, diag(1, -1, -1).
 //   E(v) = [sinc|v| v; cos|v|]           (exp at the north pole; exp_derivative is dE/dv, 3x2)
-//   exp_at(b, v) = R_b E(v) = cos|v| b + sinc|v| (v1 e1 + v2 e2)
-//   log_at(b, x) = its inverse with |v| in [0, pi]; at the antipode (x = -b exactly) it returns (pi, 0).
-// Base points are normalised before use (so a slightly non-unit b still gives an orthonormal R_b and unit
-// exp_at); log_at only uses the direction of x. Validation (is_valid/validate) accepts ||b| - 1| <= tol.
+//   exp(v, b) = R_b E(v) = cos|v| b + sinc|v| (v1 e1 + v2 e2)
+//   log(x, b) = its inverse with |v| in [0, pi]; at the antipode (x = -b exactly) it returns (pi, 0).
+// Argument order (tangent or point first, base last) is the one of liesvf.lie.S2 and liesvf.lie.torch; the
+// older exp_at(b, v) / log_at(b, x) (base first) are kept, deprecated.
+// Base points are normalised before use (so a slightly non-unit b still gives an orthonormal R_b and a unit
+// exp); log(x, b) only uses the direction of x. Validation (is_valid/validate) accepts ||b| - 1| <= tol.
 // Header-only, templated on the scalar, no allocation.
 #include "liesvf/lie/common.hpp"
 
 namespace liesvf {
 namespace s2 {
 
-template <class S>
-using Mat3 = Eigen::Matrix<S, 3, 3>;
-template <class S>
-using Mat32 = Eigen::Matrix<S, 3, 2>;
-template <class S>
-using Vec3 = Eigen::Matrix<S, 3, 1>;
-template <class S>
-using Vec2 = Eigen::Matrix<S, 2, 1>;
+using lie::Mat3, lie::Mat32, lie::Vec3, lie::Vec2;
 
 /// R_b. With b = (x, y, z) unit: R_b = I + [u]x + [u]x^2 / (1 + z), u = e_z x b. For z < 0 the 1/(1+z) terms
 /// are rewritten with (x^2 + y^2) = (1 - z)(1 + z) so that nothing is divided by the vanishing 1 + z.
@@ -90,17 +85,30 @@ inline Vec2<typename Derived::Scalar> log(const Eigen::MatrixBase<Derived>& x) n
   return l * (std::atan2(s, S(x(2))) / s);
 }
 
-/// exp_at(b, v) = R_b E(v).
-template <class DB, class DV>
-inline Vec3<typename DB::Scalar> exp_at(const Eigen::MatrixBase<DB>& b, const Eigen::MatrixBase<DV>& v) noexcept {
-  return base_rotation(b) * exp(v);
+/// exp at a base point: R_b E(v).
+template <class DV, class DB>
+inline Vec3<typename DV::Scalar> exp(const Eigen::MatrixBase<DV>& v, const Eigen::MatrixBase<DB>& base) noexcept {
+  return base_rotation(base) * exp(v);
 }
 
-/// log_at(b, x) = log(R_b^T x).
+/// log at a base point: log(R_b^T x).
+template <class DX, class DB>
+inline Vec2<typename DX::Scalar> log(const Eigen::MatrixBase<DX>& x, const Eigen::MatrixBase<DB>& base) noexcept {
+  using S = typename DX::Scalar;
+  return log(Vec3<S>(base_rotation(base).transpose() * x));
+}
+
+/// Deprecated spelling of exp(v, b) (base first).
+template <class DB, class DV>
+[[deprecated("use s2::exp(v, base)")]] inline Vec3<typename DB::Scalar> exp_at(const Eigen::MatrixBase<DB>& b,
+                                                                             const Eigen::MatrixBase<DV>& v) noexcept {
+  return exp(v, b);
+}
+/// Deprecated spelling of log(x, b) (base first).
 template <class DB, class DX>
-inline Vec2<typename DB::Scalar> log_at(const Eigen::MatrixBase<DB>& b, const Eigen::MatrixBase<DX>& x) noexcept {
-  using S = typename DB::Scalar;
-  return log(Vec3<S>(base_rotation(b).transpose() * x));
+[[deprecated("use s2::log(x, base)")]] inline Vec2<typename DB::Scalar> log_at(const Eigen::MatrixBase<DB>& b,
+                                                                             const Eigen::MatrixBase<DX>& x) noexcept {
+  return log(x, b);
 }
 
 /// True if b is finite and ||b| - 1| <= tol.
@@ -119,4 +127,12 @@ inline void validate(const Eigen::MatrixBase<Derived>& b, double tol = lie::kDef
 }
 
 }  // namespace s2
+
+namespace lie {
+/// S2's facts, as the group structs state theirs: tangent coordinates 2, points in R^3.
+struct S2 {
+  static constexpr const char *kName = "S2", *kWhat = "S2 point";
+  static constexpr int kDof = 2, kAmbientDim = 3;
+};
+}  // namespace lie
 }  // namespace liesvf

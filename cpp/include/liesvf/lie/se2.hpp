@@ -7,20 +7,13 @@
 //   J_l^-1  = [[V^-1, -V^-1 q], [0, 1]]
 //   Ad(H)   = [[R, (p_y, -p_x)^T], [0, 1]]
 // with b = (1 - cos w)/w^2, c = (w - sin w)/w^3 (lie::coeff). Log: omega = so2::log(R) in (-pi, pi], v = V^-1 p.
-// Header-only, templated on the scalar, no allocation.
+// Header-only, templated on the scalar, no allocation. The maps are lie::SE2's; se2::f(x) is lie::SE2::f(x).
 #include "liesvf/lie/so2.hpp"
 
 namespace liesvf {
 namespace se2 {
 
-template <class S>
-using Mat3 = Eigen::Matrix<S, 3, 3>;
-template <class S>
-using Vec3 = Eigen::Matrix<S, 3, 1>;
-template <class S>
-using Mat2 = Eigen::Matrix<S, 2, 2>;
-template <class S>
-using Vec2 = Eigen::Matrix<S, 2, 1>;
+using lie::Mat3, lie::Vec3, lie::Mat2, lie::Vec2;
 
 namespace detail {
 template <class S>
@@ -45,127 +38,89 @@ inline Vec2<S> q(S vx, S vy, S w) noexcept {
 }
 }  // namespace detail
 
-template <class Derived>
-inline Mat3<typename Derived::Scalar> hat(const Eigen::MatrixBase<Derived>& xi) noexcept {
-  static_assert(Derived::SizeAtCompileTime == 3, "se2::hat needs a 3-vector");
-  using S = typename Derived::Scalar;
-  Mat3<S> X;
-  X << S(0), -xi(2), xi(0), xi(2), S(0), xi(1), S(0), S(0), S(0);
-  return X;
-}
+}  // namespace se2
 
-/// Inverse of hat: translation column and the antisymmetric part of the 2x2 block.
-template <class Derived>
-inline Vec3<typename Derived::Scalar> vee(const Eigen::MatrixBase<Derived>& X) noexcept {
-  static_assert(Derived::RowsAtCompileTime == 3 && Derived::ColsAtCompileTime == 3, "se2::vee needs 3x3");
-  using S = typename Derived::Scalar;
-  return Vec3<S>(X(0, 2), X(1, 2), (X(1, 0) - X(0, 1)) / 2);
-}
+namespace lie {
 
-template <class Derived>
-inline Mat3<typename Derived::Scalar> exp(const Eigen::MatrixBase<Derived>& xi) noexcept {
-  static_assert(Derived::SizeAtCompileTime == 3, "se2::exp needs a 3-vector");
-  using S = typename Derived::Scalar;
-  const S w = xi(2);
-  Mat3<S> H = Mat3<S>::Identity();
-  H.template topLeftCorner<2, 2>() = so2::exp(w);
-  H.template topRightCorner<2, 1>() = detail::V(w) * Vec2<S>(xi(0), xi(1));
-  return H;
-}
+struct SE2 : GroupBase<SE2, 2, true> {
+  static constexpr const char *kName = "SE2", *kWhat = "SE(2) pose", *kTangentName = "xi", *kPoseName = "H",
+                              *kTangentLayout = "[v_x, v_y, omega]";
 
-template <class Derived>
-inline Vec3<typename Derived::Scalar> log(const Eigen::MatrixBase<Derived>& H) noexcept {
-  static_assert(Derived::RowsAtCompileTime == 3 && Derived::ColsAtCompileTime == 3, "se2::log needs 3x3");
-  using S = typename Derived::Scalar;
-  const S w = so2::log(H.template topLeftCorner<2, 2>());
-  const Vec2<S> v = detail::V_inv(w) * Vec2<S>(H(0, 2), H(1, 2));
-  return Vec3<S>(v(0), v(1), w);
-}
+  template <class Derived>
+  static Pose<typename Derived::Scalar> hat(const Eigen::MatrixBase<Derived>& xi) noexcept {
+    static_assert(Derived::SizeAtCompileTime == 3, "se2::hat needs a 3-vector");
+    using S = typename Derived::Scalar;
+    Pose<S> X;
+    X << S(0), -xi(2), xi(0), xi(2), S(0), xi(1), S(0), S(0), S(0);
+    return X;
+  }
 
-template <class Derived>
-inline Mat3<typename Derived::Scalar> left_jacobian(const Eigen::MatrixBase<Derived>& xi) noexcept {
-  static_assert(Derived::SizeAtCompileTime == 3, "se2::left_jacobian needs a 3-vector");
-  using S = typename Derived::Scalar;
-  Mat3<S> J = Mat3<S>::Identity();
-  J.template topLeftCorner<2, 2>() = detail::V(S(xi(2)));
-  J.template topRightCorner<2, 1>() = detail::q(S(xi(0)), S(xi(1)), S(xi(2)));
-  return J;
-}
+  /// Inverse of hat: translation column and the antisymmetric part of the 2x2 block.
+  template <class Derived>
+  static Tangent<typename Derived::Scalar> vee(const Eigen::MatrixBase<Derived>& X) noexcept {
+    static_assert(Derived::RowsAtCompileTime == 3 && Derived::ColsAtCompileTime == 3, "se2::vee needs 3x3");
+    using S = typename Derived::Scalar;
+    return Tangent<S>(X(0, 2), X(1, 2), (X(1, 0) - X(0, 1)) / 2);
+  }
 
-template <class Derived>
-inline Mat3<typename Derived::Scalar> right_jacobian(const Eigen::MatrixBase<Derived>& xi) noexcept {
-  using S = typename Derived::Scalar;
-  return left_jacobian(Vec3<S>(-xi));
-}
+  template <class Derived>
+  static Pose<typename Derived::Scalar> exp(const Eigen::MatrixBase<Derived>& xi) noexcept {
+    static_assert(Derived::SizeAtCompileTime == 3, "se2::exp needs a 3-vector");
+    using S = typename Derived::Scalar;
+    const S w = xi(2);
+    Pose<S> H = Pose<S>::Identity();
+    H.template topLeftCorner<2, 2>() = so2::exp(w);
+    H.template topRightCorner<2, 1>() = se2::detail::V(w) * Point<S>(xi(0), xi(1));
+    return H;
+  }
 
-template <class Derived>
-inline Mat3<typename Derived::Scalar> left_jacobian_inv(const Eigen::MatrixBase<Derived>& xi) noexcept {
-  static_assert(Derived::SizeAtCompileTime == 3, "se2::left_jacobian_inv needs a 3-vector");
-  using S = typename Derived::Scalar;
-  const Mat2<S> Vi = detail::V_inv(S(xi(2)));
-  Mat3<S> J = Mat3<S>::Identity();
-  J.template topLeftCorner<2, 2>() = Vi;
-  J.template topRightCorner<2, 1>() = -(Vi * detail::q(S(xi(0)), S(xi(1)), S(xi(2))));
-  return J;
-}
+  template <class Derived>
+  static Tangent<typename Derived::Scalar> log(const Eigen::MatrixBase<Derived>& H) noexcept {
+    static_assert(Derived::RowsAtCompileTime == 3 && Derived::ColsAtCompileTime == 3, "se2::log needs 3x3");
+    using S = typename Derived::Scalar;
+    const S w = so2::log(H.template topLeftCorner<2, 2>());
+    const Point<S> v = se2::detail::V_inv(w) * Point<S>(H(0, 2), H(1, 2));
+    return Tangent<S>(v(0), v(1), w);
+  }
 
-template <class Derived>
-inline Mat3<typename Derived::Scalar> right_jacobian_inv(const Eigen::MatrixBase<Derived>& xi) noexcept {
-  using S = typename Derived::Scalar;
-  return left_jacobian_inv(Vec3<S>(-xi));
-}
+  template <class Derived>
+  static Jacobian<typename Derived::Scalar> left_jacobian(const Eigen::MatrixBase<Derived>& xi) noexcept {
+    static_assert(Derived::SizeAtCompileTime == 3, "se2::left_jacobian needs a 3-vector");
+    using S = typename Derived::Scalar;
+    Jacobian<S> J = Jacobian<S>::Identity();
+    J.template topLeftCorner<2, 2>() = se2::detail::V(S(xi(2)));
+    J.template topRightCorner<2, 1>() = se2::detail::q(S(xi(0)), S(xi(1)), S(xi(2)));
+    return J;
+  }
 
-/// Ad(H) = [[R, (p_y, -p_x)^T], [0, 1]]: hat(Ad(H) xi) = H hat(xi) H^-1.
-template <class Derived>
-inline Mat3<typename Derived::Scalar> adjoint(const Eigen::MatrixBase<Derived>& H) noexcept {
-  static_assert(Derived::RowsAtCompileTime == 3 && Derived::ColsAtCompileTime == 3, "se2::adjoint needs 3x3");
-  using S = typename Derived::Scalar;
-  Mat3<S> A = Mat3<S>::Identity();
-  A.template topLeftCorner<2, 2>() = H.template topLeftCorner<2, 2>();
-  A(0, 2) = H(1, 2);
-  A(1, 2) = -H(0, 2);
-  return A;
-}
+  template <class Derived>
+  static Jacobian<typename Derived::Scalar> left_jacobian_inv(const Eigen::MatrixBase<Derived>& xi) noexcept {
+    static_assert(Derived::SizeAtCompileTime == 3, "se2::left_jacobian_inv needs a 3-vector");
+    using S = typename Derived::Scalar;
+    const Eigen::Matrix<S, 2, 2> Vi = se2::detail::V_inv(S(xi(2)));
+    Jacobian<S> J = Jacobian<S>::Identity();
+    J.template topLeftCorner<2, 2>() = Vi;
+    J.template topRightCorner<2, 1>() = -(Vi * se2::detail::q(S(xi(0)), S(xi(1)), S(xi(2))));
+    return J;
+  }
 
-template <class Derived>
-inline Mat3<typename Derived::Scalar> inverse(const Eigen::MatrixBase<Derived>& H) noexcept {
-  static_assert(Derived::RowsAtCompileTime == 3 && Derived::ColsAtCompileTime == 3, "se2::inverse needs 3x3");
-  using S = typename Derived::Scalar;
-  Mat3<S> Hi = Mat3<S>::Identity();
-  const Mat2<S> Rt = H.template topLeftCorner<2, 2>().transpose();
-  Hi.template topLeftCorner<2, 2>() = Rt;
-  Hi.template topRightCorner<2, 1>() = -(Rt * H.template topRightCorner<2, 1>());
-  return Hi;
-}
+  /// Ad(H) = [[R, (p_y, -p_x)^T], [0, 1]]: hat(Ad(H) xi) = H hat(xi) H^-1.
+  template <class Derived>
+  static Jacobian<typename Derived::Scalar> adjoint(const Eigen::MatrixBase<Derived>& H) noexcept {
+    static_assert(Derived::RowsAtCompileTime == 3 && Derived::ColsAtCompileTime == 3, "se2::adjoint needs 3x3");
+    using S = typename Derived::Scalar;
+    Jacobian<S> A = Jacobian<S>::Identity();
+    A.template topLeftCorner<2, 2>() = H.template topLeftCorner<2, 2>();
+    A(0, 2) = H(1, 2);
+    A(1, 2) = -H(0, 2);
+    return A;
+  }
+};
 
-/// A B, with the bottom row kept exactly [0, 0, 1].
-template <class DA, class DB>
-inline Mat3<typename DA::Scalar> compose(const Eigen::MatrixBase<DA>& A, const Eigen::MatrixBase<DB>& B) noexcept {
-  using S = typename DA::Scalar;
-  Mat3<S> C = Mat3<S>::Identity();
-  C.template topLeftCorner<2, 2>() = A.template topLeftCorner<2, 2>() * B.template topLeftCorner<2, 2>();
-  C.template topRightCorner<2, 1>() =
-      A.template topLeftCorner<2, 2>() * B.template topRightCorner<2, 1>() + A.template topRightCorner<2, 1>();
-  return C;
-}
+}  // namespace lie
 
-/// R x + p for a 2-D point x.
-template <class DH, class DP>
-inline Vec2<typename DH::Scalar> act(const Eigen::MatrixBase<DH>& H, const Eigen::MatrixBase<DP>& x) noexcept {
-  return H.template topLeftCorner<2, 2>() * x + H.template topRightCorner<2, 1>();
-}
-
-/// True if H is a finite rigid transform within tol (lie::rigid_error).
-template <class Derived>
-inline bool is_valid(const Eigen::MatrixBase<Derived>& H, double tol = lie::kDefaultTolerance) noexcept {
-  return lie::rigid_error(H) <= tol;
-}
-/// Throws DomainError unless is_valid(H, tol).
-template <class Derived>
-inline void validate(const Eigen::MatrixBase<Derived>& H, double tol = lie::kDefaultTolerance,
-                     const char* what = "SE(2) pose") {
-  lie::check_rigid(H, tol, what);
-}
-
+namespace se2 {
+LIESVF_LIE_TANGENT_FUNCTIONS(lie::SE2)
+LIESVF_LIE_POSE_FUNCTIONS(lie::SE2)
 }  // namespace se2
 }  // namespace liesvf

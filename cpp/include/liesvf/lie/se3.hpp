@@ -10,22 +10,13 @@
 //   c1 = (t - sin t)/t^3,  c2 = (t^2 + 2 cos t - 2)/(2 t^4),  c3 = (2t - 3 sin t + t cos t)/(2 t^5)
 // (lie::coeff::c, q2, q3; q3 cancels badly and is summed as a series up to t = 2).
 // Log: w = so3::log(R) (principal value, angle in [0, pi]), v = J_l^SO3(w)^-1 p.
-// Header-only, templated on the scalar, no allocation.
+// Header-only, templated on the scalar, no allocation. The maps are lie::SE3's; se3::f(x) is lie::SE3::f(x).
 #include "liesvf/lie/so3.hpp"
 
 namespace liesvf {
 namespace se3 {
 
-template <class S>
-using Mat4 = Eigen::Matrix<S, 4, 4>;
-template <class S>
-using Mat6 = Eigen::Matrix<S, 6, 6>;
-template <class S>
-using Vec6 = Eigen::Matrix<S, 6, 1>;
-template <class S>
-using Mat3 = Eigen::Matrix<S, 3, 3>;
-template <class S>
-using Vec3 = Eigen::Matrix<S, 3, 1>;
+using lie::Mat4, lie::Mat6, lie::Vec6, lie::Mat3, lie::Vec3;
 
 namespace detail {
 /// Barfoot's Q(v, w): the top-right block of the SE(3) left Jacobian.
@@ -39,138 +30,97 @@ inline Mat3<S> Q(const Vec3<S>& v, const Vec3<S>& w) noexcept {
 }
 }  // namespace detail
 
-template <class Derived>
-inline Mat4<typename Derived::Scalar> hat(const Eigen::MatrixBase<Derived>& xi) noexcept {
-  static_assert(Derived::SizeAtCompileTime == 6, "se3::hat needs a 6-vector");
-  using S = typename Derived::Scalar;
-  Mat4<S> X = Mat4<S>::Zero();
-  X.template topLeftCorner<3, 3>() = lie::skew3(xi.template tail<3>());
-  X.template topRightCorner<3, 1>() = xi.template head<3>();
-  return X;
-}
+}  // namespace se3
 
-/// Inverse of hat: [translation column; vee of the antisymmetric part of the 3x3 block].
-template <class Derived>
-inline Vec6<typename Derived::Scalar> vee(const Eigen::MatrixBase<Derived>& X) noexcept {
-  static_assert(Derived::RowsAtCompileTime == 4 && Derived::ColsAtCompileTime == 4, "se3::vee needs 4x4");
-  using S = typename Derived::Scalar;
-  Vec6<S> xi;
-  xi << X.template topRightCorner<3, 1>(), so3::vee(X.template topLeftCorner<3, 3>());
-  return xi;
-}
+namespace lie {
 
-template <class Derived>
-inline Mat4<typename Derived::Scalar> exp(const Eigen::MatrixBase<Derived>& xi) noexcept {
-  static_assert(Derived::SizeAtCompileTime == 6, "se3::exp needs a 6-vector");
-  using S = typename Derived::Scalar;
-  const Vec3<S> v = xi.template head<3>(), w = xi.template tail<3>();
-  Mat4<S> H = Mat4<S>::Identity();
-  H.template topLeftCorner<3, 3>() = so3::exp(w);
-  H.template topRightCorner<3, 1>() = so3::left_jacobian(w) * v;
-  return H;
-}
+struct SE3 : GroupBase<SE3, 3, true> {
+  static constexpr const char *kName = "SE3", *kWhat = "SE(3) pose", *kTangentName = "xi", *kPoseName = "H",
+                              *kTangentLayout = "[v; omega]";
 
-template <class Derived>
-inline Vec6<typename Derived::Scalar> log(const Eigen::MatrixBase<Derived>& H) noexcept {
-  static_assert(Derived::RowsAtCompileTime == 4 && Derived::ColsAtCompileTime == 4, "se3::log needs 4x4");
-  using S = typename Derived::Scalar;
-  const Vec3<S> w = so3::log(H.template topLeftCorner<3, 3>());
-  Vec6<S> xi;
-  xi << so3::left_jacobian_inv(w) * H.template topRightCorner<3, 1>(), w;
-  return xi;
-}
+  /// [[A, B], [0, A]]: the form of J_l, J_l^-1 and Ad.
+  template <class S>
+  static Jacobian<S> upper_block(const Eigen::Matrix<S, 3, 3>& A, const Eigen::Matrix<S, 3, 3>& B) noexcept {
+    Jacobian<S> M = Jacobian<S>::Zero();
+    M.template topLeftCorner<3, 3>() = A;
+    M.template bottomRightCorner<3, 3>() = A;
+    M.template topRightCorner<3, 3>() = B;
+    return M;
+  }
 
-template <class Derived>
-inline Mat6<typename Derived::Scalar> left_jacobian(const Eigen::MatrixBase<Derived>& xi) noexcept {
-  static_assert(Derived::SizeAtCompileTime == 6, "se3::left_jacobian needs a 6-vector");
-  using S = typename Derived::Scalar;
-  const Vec3<S> v = xi.template head<3>(), w = xi.template tail<3>();
-  const Mat3<S> J = so3::left_jacobian(w);
-  Mat6<S> Jl = Mat6<S>::Zero();
-  Jl.template topLeftCorner<3, 3>() = J;
-  Jl.template bottomRightCorner<3, 3>() = J;
-  Jl.template topRightCorner<3, 3>() = detail::Q(v, w);
-  return Jl;
-}
+  template <class Derived>
+  static Pose<typename Derived::Scalar> hat(const Eigen::MatrixBase<Derived>& xi) noexcept {
+    static_assert(Derived::SizeAtCompileTime == 6, "se3::hat needs a 6-vector");
+    using S = typename Derived::Scalar;
+    Pose<S> X = Pose<S>::Zero();
+    X.template topLeftCorner<3, 3>() = skew3(xi.template tail<3>());
+    X.template topRightCorner<3, 1>() = xi.template head<3>();
+    return X;
+  }
 
-template <class Derived>
-inline Mat6<typename Derived::Scalar> right_jacobian(const Eigen::MatrixBase<Derived>& xi) noexcept {
-  using S = typename Derived::Scalar;
-  return left_jacobian(Vec6<S>(-xi));
-}
+  /// Inverse of hat: [translation column; vee of the antisymmetric part of the 3x3 block].
+  template <class Derived>
+  static Tangent<typename Derived::Scalar> vee(const Eigen::MatrixBase<Derived>& X) noexcept {
+    static_assert(Derived::RowsAtCompileTime == 4 && Derived::ColsAtCompileTime == 4, "se3::vee needs 4x4");
+    using S = typename Derived::Scalar;
+    Tangent<S> xi;
+    xi << X.template topRightCorner<3, 1>(), SO3::vee(X.template topLeftCorner<3, 3>());
+    return xi;
+  }
 
-template <class Derived>
-inline Mat6<typename Derived::Scalar> left_jacobian_inv(const Eigen::MatrixBase<Derived>& xi) noexcept {
-  static_assert(Derived::SizeAtCompileTime == 6, "se3::left_jacobian_inv needs a 6-vector");
-  using S = typename Derived::Scalar;
-  const Vec3<S> v = xi.template head<3>(), w = xi.template tail<3>();
-  const Mat3<S> Ji = so3::left_jacobian_inv(w);
-  Mat6<S> Jl = Mat6<S>::Zero();
-  Jl.template topLeftCorner<3, 3>() = Ji;
-  Jl.template bottomRightCorner<3, 3>() = Ji;
-  Jl.template topRightCorner<3, 3>() = -(Ji * detail::Q(v, w) * Ji);
-  return Jl;
-}
+  template <class Derived>
+  static Pose<typename Derived::Scalar> exp(const Eigen::MatrixBase<Derived>& xi) noexcept {
+    static_assert(Derived::SizeAtCompileTime == 6, "se3::exp needs a 6-vector");
+    using S = typename Derived::Scalar;
+    const Point<S> v = xi.template head<3>(), w = xi.template tail<3>();
+    Pose<S> H = Pose<S>::Identity();
+    H.template topLeftCorner<3, 3>() = SO3::exp(w);
+    H.template topRightCorner<3, 1>() = SO3::left_jacobian(w) * v;
+    return H;
+  }
 
-template <class Derived>
-inline Mat6<typename Derived::Scalar> right_jacobian_inv(const Eigen::MatrixBase<Derived>& xi) noexcept {
-  using S = typename Derived::Scalar;
-  return left_jacobian_inv(Vec6<S>(-xi));
-}
+  template <class Derived>
+  static Tangent<typename Derived::Scalar> log(const Eigen::MatrixBase<Derived>& H) noexcept {
+    static_assert(Derived::RowsAtCompileTime == 4 && Derived::ColsAtCompileTime == 4, "se3::log needs 4x4");
+    using S = typename Derived::Scalar;
+    const Point<S> w = SO3::log(H.template topLeftCorner<3, 3>());
+    Tangent<S> xi;
+    xi << SO3::left_jacobian_inv(w) * H.template topRightCorner<3, 1>(), w;
+    return xi;
+  }
 
-/// Ad(H) = [[R, [p]x R], [0, R]].
-template <class Derived>
-inline Mat6<typename Derived::Scalar> adjoint(const Eigen::MatrixBase<Derived>& H) noexcept {
-  static_assert(Derived::RowsAtCompileTime == 4 && Derived::ColsAtCompileTime == 4, "se3::adjoint needs 4x4");
-  using S = typename Derived::Scalar;
-  const Mat3<S> R = H.template topLeftCorner<3, 3>();
-  const Vec3<S> p = H.template topRightCorner<3, 1>();
-  Mat6<S> A = Mat6<S>::Zero();
-  A.template topLeftCorner<3, 3>() = R;
-  A.template bottomRightCorner<3, 3>() = R;
-  A.template topRightCorner<3, 3>() = lie::skew3(p) * R;
-  return A;
-}
+  template <class Derived>
+  static Jacobian<typename Derived::Scalar> left_jacobian(const Eigen::MatrixBase<Derived>& xi) noexcept {
+    static_assert(Derived::SizeAtCompileTime == 6, "se3::left_jacobian needs a 6-vector");
+    using S = typename Derived::Scalar;
+    const Point<S> v = xi.template head<3>(), w = xi.template tail<3>();
+    return upper_block(SO3::left_jacobian(w), se3::detail::Q(v, w));
+  }
 
-template <class Derived>
-inline Mat4<typename Derived::Scalar> inverse(const Eigen::MatrixBase<Derived>& H) noexcept {
-  static_assert(Derived::RowsAtCompileTime == 4 && Derived::ColsAtCompileTime == 4, "se3::inverse needs 4x4");
-  using S = typename Derived::Scalar;
-  Mat4<S> Hi = Mat4<S>::Identity();
-  const Mat3<S> Rt = H.template topLeftCorner<3, 3>().transpose();
-  Hi.template topLeftCorner<3, 3>() = Rt;
-  Hi.template topRightCorner<3, 1>() = -(Rt * H.template topRightCorner<3, 1>());
-  return Hi;
-}
+  template <class Derived>
+  static Jacobian<typename Derived::Scalar> left_jacobian_inv(const Eigen::MatrixBase<Derived>& xi) noexcept {
+    static_assert(Derived::SizeAtCompileTime == 6, "se3::left_jacobian_inv needs a 6-vector");
+    using S = typename Derived::Scalar;
+    const Point<S> v = xi.template head<3>(), w = xi.template tail<3>();
+    const SO3::Jacobian<S> Ji = SO3::left_jacobian_inv(w);
+    return upper_block(Ji, SO3::Jacobian<S>(-(Ji * se3::detail::Q(v, w) * Ji)));
+  }
 
-/// A B, with the bottom row kept exactly [0, 0, 0, 1].
-template <class DA, class DB>
-inline Mat4<typename DA::Scalar> compose(const Eigen::MatrixBase<DA>& A, const Eigen::MatrixBase<DB>& B) noexcept {
-  using S = typename DA::Scalar;
-  Mat4<S> C = Mat4<S>::Identity();
-  C.template topLeftCorner<3, 3>() = A.template topLeftCorner<3, 3>() * B.template topLeftCorner<3, 3>();
-  C.template topRightCorner<3, 1>() =
-      A.template topLeftCorner<3, 3>() * B.template topRightCorner<3, 1>() + A.template topRightCorner<3, 1>();
-  return C;
-}
+  /// Ad(H) = [[R, [p]x R], [0, R]].
+  template <class Derived>
+  static Jacobian<typename Derived::Scalar> adjoint(const Eigen::MatrixBase<Derived>& H) noexcept {
+    static_assert(Derived::RowsAtCompileTime == 4 && Derived::ColsAtCompileTime == 4, "se3::adjoint needs 4x4");
+    using S = typename Derived::Scalar;
+    const SO3::Pose<S> R = H.template topLeftCorner<3, 3>();
+    const Point<S> p = H.template topRightCorner<3, 1>();
+    return upper_block(R, SO3::Pose<S>(skew3(p) * R));
+  }
+};
 
-/// R x + p for a 3-D point x.
-template <class DH, class DP>
-inline Vec3<typename DH::Scalar> act(const Eigen::MatrixBase<DH>& H, const Eigen::MatrixBase<DP>& x) noexcept {
-  return H.template topLeftCorner<3, 3>() * x + H.template topRightCorner<3, 1>();
-}
+}  // namespace lie
 
-/// True if H is a finite rigid transform within tol (lie::rigid_error).
-template <class Derived>
-inline bool is_valid(const Eigen::MatrixBase<Derived>& H, double tol = lie::kDefaultTolerance) noexcept {
-  return lie::rigid_error(H) <= tol;
-}
-/// Throws DomainError unless is_valid(H, tol).
-template <class Derived>
-inline void validate(const Eigen::MatrixBase<Derived>& H, double tol = lie::kDefaultTolerance,
-                     const char* what = "SE(3) pose") {
-  lie::check_rigid(H, tol, what);
-}
-
+namespace se3 {
+LIESVF_LIE_TANGENT_FUNCTIONS(lie::SE3)
+LIESVF_LIE_POSE_FUNCTIONS(lie::SE3)
 }  // namespace se3
 }  // namespace liesvf

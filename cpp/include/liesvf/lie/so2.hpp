@@ -2,16 +2,14 @@
 // SO(2): planar rotations. Pose: 2x2 rotation matrix; tangent: the angle theta (a scalar). docs/conventions.md.
 // hat(t) = [[0, -t], [t, 0]]; Exp(t) = [[cos t, -sin t], [sin t, cos t]]; Log in (-pi, pi] (atan2, +pi at pi).
 // SO(2) is abelian: Ad = 1 and every Jacobian is 1 (they exist so generic code can treat all groups alike).
-// Header-only, templated on the scalar, no allocation.
-#include "liesvf/lie/common.hpp"
+// Header-only, templated on the scalar, no allocation. The free tangent API is scalar (theta); lie::SO2 holds
+// the same maps on 1 x 1 tangents and Jacobians, so that generic code treats SO(2) like the other groups.
+#include "liesvf/lie/group_base.hpp"
 
 namespace liesvf {
 namespace so2 {
 
-template <class S>
-using Mat2 = Eigen::Matrix<S, 2, 2>;
-template <class S>
-using Vec2 = Eigen::Matrix<S, 2, 1>;
+using lie::Mat2, lie::Vec2;
 
 template <class S = double>
 inline Mat2<S> exp(S theta) noexcept {
@@ -48,48 +46,53 @@ template <class Derived>
 inline typename Derived::Scalar adjoint(const Eigen::MatrixBase<Derived>& /*R*/) noexcept {
   return typename Derived::Scalar(1);
 }
-template <class S>
-inline S left_jacobian(S /*theta*/) noexcept {
-  return S(1);
-}
-template <class S>
-inline S right_jacobian(S /*theta*/) noexcept {
-  return S(1);
-}
-template <class S>
-inline S left_jacobian_inv(S /*theta*/) noexcept {
-  return S(1);
-}
-template <class S>
-inline S right_jacobian_inv(S /*theta*/) noexcept {
-  return S(1);
-}
+// Every Jacobian of an abelian group is the identity.
+template <class S> inline S left_jacobian(S /*theta*/) noexcept { return S(1); }
+template <class S> inline S right_jacobian(S /*theta*/) noexcept { return S(1); }
+template <class S> inline S left_jacobian_inv(S /*theta*/) noexcept { return S(1); }
+template <class S> inline S right_jacobian_inv(S /*theta*/) noexcept { return S(1); }
 
-template <class Derived>
-inline Mat2<typename Derived::Scalar> inverse(const Eigen::MatrixBase<Derived>& R) noexcept {
-  return R.transpose();
-}
-template <class DA, class DB>
-inline Mat2<typename DA::Scalar> compose(const Eigen::MatrixBase<DA>& A, const Eigen::MatrixBase<DB>& B) noexcept {
-  return A * B;
-}
-/// R p.
-template <class DR, class DP>
-inline Vec2<typename DR::Scalar> act(const Eigen::MatrixBase<DR>& R, const Eigen::MatrixBase<DP>& p) noexcept {
-  return R * p;
-}
+}  // namespace so2
 
-/// True if R is a finite rotation within tol (lie::rotation_error).
-template <class Derived>
-inline bool is_valid(const Eigen::MatrixBase<Derived>& R, double tol = lie::kDefaultTolerance) noexcept {
-  return lie::rotation_error(R) <= tol;
-}
-/// Throws DomainError unless is_valid(R, tol).
-template <class Derived>
-inline void validate(const Eigen::MatrixBase<Derived>& R, double tol = lie::kDefaultTolerance,
-                     const char* what = "SO(2) rotation") {
-  lie::check_rotation(R, tol, what);
-}
+namespace lie {
 
+struct SO2 : GroupBase<SO2, 2, false> {
+  static constexpr const char *kName = "SO2", *kWhat = "SO(2) rotation", *kTangentName = "theta",
+                              *kPoseName = "R", *kTangentLayout = "theta";
+
+  template <class D>
+  static Pose<typename D::Scalar> exp(const Eigen::MatrixBase<D>& x) noexcept {
+    return so2::exp(typename D::Scalar(x(0)));
+  }
+  template <class D>
+  static Tangent<typename D::Scalar> log(const Eigen::MatrixBase<D>& R) noexcept {
+    return Tangent<typename D::Scalar>::Constant(so2::log(R));
+  }
+  template <class D>
+  static Pose<typename D::Scalar> hat(const Eigen::MatrixBase<D>& x) noexcept {
+    return so2::hat(typename D::Scalar(x(0)));
+  }
+  template <class D>
+  static Tangent<typename D::Scalar> vee(const Eigen::MatrixBase<D>& M) noexcept {
+    return Tangent<typename D::Scalar>::Constant(so2::vee(M));
+  }
+  template <class D>
+  static Jacobian<typename D::Scalar> adjoint(const Eigen::MatrixBase<D>& R) noexcept {
+    return Jacobian<typename D::Scalar>::Constant(so2::adjoint(R));
+  }
+  template <class D>
+  static Jacobian<typename D::Scalar> left_jacobian(const Eigen::MatrixBase<D>& x) noexcept {
+    return Jacobian<typename D::Scalar>::Constant(so2::left_jacobian(typename D::Scalar(x(0))));
+  }
+  template <class D>
+  static Jacobian<typename D::Scalar> left_jacobian_inv(const Eigen::MatrixBase<D>& x) noexcept {
+    return Jacobian<typename D::Scalar>::Constant(so2::left_jacobian_inv(typename D::Scalar(x(0))));
+  }
+};
+
+}  // namespace lie
+
+namespace so2 {
+LIESVF_LIE_POSE_FUNCTIONS(lie::SO2)
 }  // namespace so2
 }  // namespace liesvf
