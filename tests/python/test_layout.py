@@ -196,3 +196,65 @@ def test_group_table_comes_from_cpp_and_agrees_with_the_lie_maps():
         assert groups.POSITION_DIM[g] == (rows - 1 if g in ("SE2", "SE3") else 0)
         # the public velocity: a twist of the group, or an ambient tangent vector of S2
         assert groups.VELOCITY_DIM[g] == (3 if g == "S2" else groups.TANGENT_DIM[g])
+
+
+def test_lie_struct_facts_from_cpp_feed_the_numpy_classes_and_the_field_table():
+    """_core.lie.GROUPS is written by the C++ group structs; numpy's classes take names and shapes from it, and
+    the field's table (liesvf.groups) agrees with it."""
+    import numpy as np
+
+    from liesvf import _core, groups, lie
+
+    table = _core.lie.GROUPS
+    assert tuple(table) == ("SO2", "SO3", "SE2", "SE3")
+    for name, f in table.items():
+        cls = getattr(lie, name)
+        assert f["dof"] == groups.TANGENT_DIM[name] and (f["pose_rows"],) * 2 == groups.POSE_SHAPE[name]
+        assert f["pos_dof"] == groups.POSITION_DIM[name] and f["dof"] == f["pos_dof"] + f["rot_dof"]
+        assert f["rigid"] == (f["pos_dof"] > 0) and f["rot_begin"] == f["pos_dof"]
+        # the pose shape the docstring names is the one exp returns
+        x = cls.exp(np.full(f["dof"], 0.2) if f["dof"] > 1 else 0.2)
+        assert f"(*, {x.shape[-2]}, {x.shape[-1]})" in cls.exp.__doc__
+        assert f"{f['pose_name']} (*, {x.shape[-2]}, {x.shape[-1]})" in cls.__doc__
+        # the rotation part sits where the facts say: the angle of a pure rotation is read there
+        xi = np.zeros(f["dof"])
+        xi[f["rot_begin"]] = 0.7
+        log = np.atleast_1d(cls.log(cls.exp(xi if f["dof"] > 1 else 0.7)))
+        np.testing.assert_allclose(np.linalg.norm(log[f["rot_begin"]:f["rot_begin"] + f["rot_dof"]]), 0.7)
+
+
+def test_torch_groups_have_the_numpy_and_cpp_names():
+    """One vocabulary: lt.SO3.left_jacobian is lt.so3_left_jacobian, and every torch map also exists, under the
+    same name, in numpy (liesvf.lie.SO3) and in the C++ core (_core.lie.so3_left_jacobian)."""
+    import liesvf.lie as nl
+    import liesvf.lie.torch as lt
+    from liesvf import _core
+
+    for name in ("SO2", "SO3", "SE2", "SE3"):
+        tg = getattr(lt, name)
+        for m in lt._GROUP_MAPS:
+            assert getattr(tg, m) is getattr(lt, f"{name.lower()}_{m}")
+            assert callable(getattr(getattr(nl, name), m))
+            assert callable(getattr(_core.lie, f"{name.lower()}_{m}"))
+    for m in ("exp", "log", "tangent_basis", "base_rotation", "exp_derivative"):
+        assert callable(getattr(lt.S2, m)) and callable(getattr(nl.S2, m))
+
+
+def test_s2_argument_order_is_the_same_in_numpy_and_torch():
+    """S2.exp(v, base) / S2.log(x, base): tangent or point first, base last, with and without a base, in both."""
+    import numpy as np
+    import torch
+
+    import liesvf.lie as nl
+    import liesvf.lie.torch as lt
+
+    rng = np.random.default_rng(1)
+    base = rng.normal(size=(5, 3))
+    base /= np.linalg.norm(base, axis=-1, keepdims=True)
+    v = rng.normal(size=(5, 2))
+    x_np = nl.S2.exp(v, base)
+    x_t = lt.S2.exp(torch.from_numpy(v), torch.from_numpy(base))
+    np.testing.assert_allclose(x_t.numpy(), x_np, atol=1e-14)
+    np.testing.assert_allclose(lt.S2.log(x_t, torch.from_numpy(base)).numpy(), nl.S2.log(x_np, base), atol=1e-12)
+    np.testing.assert_allclose(lt.S2.exp(torch.from_numpy(v)).numpy(), nl.S2.exp(v), atol=1e-14)
+    np.testing.assert_allclose(lt.S2.log(lt.S2.exp(torch.from_numpy(v))).numpy(), nl.S2.log(nl.S2.exp(v)), atol=1e-12)

@@ -1,14 +1,14 @@
 """Lie groups SO(2), SO(3), SE(2), SE(3) and the sphere S2 (numpy API; torch twins in liesvf.lie.torch).
 
 Numpy in, numpy out (float64), backed by the C++ core (``liesvf._core.lie``, cpp/include/liesvf/lie). Every
-function takes one element or a batch with leading dimensions ``[...]``; functions of two arrays broadcast their
+function takes one element or a batch with leading dimensions ``(*)``; functions of two arrays broadcast their
 batch dimensions. Conventions (docs/conventions.md):
 
-- tangents: SO(2) ``theta`` (a scalar, shape ``[...]``); SO(3) ``omega`` ``[..., 3]``; SE(2)
-  ``[v_x, v_y, omega]`` ``[..., 3]``; SE(3) ``[v; omega]`` ``[..., 6]`` (linear first, as KDL and Pinocchio);
-- poses: SO(2) ``[..., 2, 2]``, SO(3) ``[..., 3, 3]``, SE(2) ``[..., 3, 3]``, SE(3) ``[..., 4, 4]`` (homogeneous);
+- tangents: SO(2) ``theta`` (a scalar, shape ``(*)``); SO(3) ``omega`` ``(*, 3)``; SE(2)
+  ``[v_x, v_y, omega]`` ``(*, 3)``; SE(3) ``[v; omega]`` ``(*, 6)`` (linear first, as KDL and Pinocchio);
+- poses: SO(2) ``(*, 2, 2)``, SO(3) ``(*, 3, 3)``, SE(2) ``(*, 3, 3)``, SE(3) ``(*, 4, 4)`` (homogeneous);
 - ``Exp(xi + d) ~= Exp(xi) Exp(J_r(xi) d) ~= Exp(J_l(xi) d) Exp(xi)``, ``J_l = Ad(Exp(xi)) J_r``
-  (Pinocchio's ``Jexp`` is ``J_r``, its ``Jlog`` is ``J_r^-1``); SO(2)'s Ad and Jacobians are ones ``[..., 1, 1]``;
+  (Pinocchio's ``Jexp`` is ``J_r``, its ``Jlog`` is ``J_r^-1``); SO(2)'s Ad and Jacobians are ones ``(*, 1, 1)``;
 - Log: rotation angle in ``[0, pi]`` (SO(2): ``(-pi, pi]``); at exactly pi the axis whose largest-magnitude
   component is positive.
 
@@ -79,10 +79,27 @@ _DOCS = {
 _RAISES = "\n\nRaises ValueError (liesvf.ShapeError / liesvf.DomainError) on bad input."
 
 
+def _shapes(name: str) -> dict:
+    """The docstring vocabulary of group ``name``, from its C++ struct's facts (``_core.lie.GROUPS``)."""
+    f = _L.GROUPS[name]
+    d, n, k = f["dof"], f["pose_rows"], f["rot_dim"]
+    tangent = f["tangent_name"] + (" (*)" if d == 1 else f" (*, {d})")
+    if f["tangent_layout"] != f["tangent_name"]:
+        tangent += f" = {f['tangent_layout']}"
+    log = ("Angle in (-pi, pi]." if f["rot_dof"] == 1 else
+           "Rotation angle in [0, pi]; at exactly pi the axis's largest-magnitude component is positive.")
+    return dict(T=tangent, P=f"{f['pose_name']} (*, {n}, {n})", J="ones (*, 1, 1)" if d == 1 else f"(*, {d}, {d})",
+                X=f"p (*, {k})", LOG=log)
+
+
 def _group(cls):
     """Adds the static methods every group shares (those the class body does not define itself), backed by
-    ``_core.lie.<prefix>_<name>``, with docstrings filled from the class's ``_shapes``."""
-    p, sh = cls._prefix, cls._shapes
+    ``_core.lie.<name>_<map>``, with docstrings from the group's facts (``_core.lie.GROUPS``, from C++)."""
+    p, sh = cls.__name__.lower(), _shapes(cls.__name__)
+    if cls.__doc__ is None:
+        cls.__doc__ = ("{name}: tangent ``{T}``, pose ``{P}`` ({kind}), Ad and Jacobians ``{J}``; ``act`` maps points "
+                       "``{X}``.").format(name=cls.__name__, kind="homogeneous" if _L.GROUPS[cls.__name__]["rigid"]
+                                          else "a rotation", **sh)
     for name, (arg, text) in _DOCS.items():
         if name in cls.__dict__:
             continue
@@ -119,7 +136,7 @@ def _group(cls):
     compose.__doc__ = "A B: poses {P}, {P} (batch dimensions broadcast) -> {P}.".format(**sh) + _RAISES
     act.__doc__ = ("X acting on a point: pose {P}, point {X} (batch dimensions broadcast) -> point {X}."
                    .format(**sh) + _RAISES)
-    is_valid.__doc__ = ("True (bool, or a bool array [...]) where X is a finite group element within tol "
+    is_valid.__doc__ = ("True (bool, or a bool array (*)) where X is a finite group element within tol "
                         "(|R^T R - I|, |det R - 1|, homogeneous bottom row).")
     for m in (compose, act, is_valid):
         m.__qualname__ = f"{cls.__name__}.{m.__name__}"
@@ -129,76 +146,48 @@ def _group(cls):
 
 @_group
 class SO2:
-    """SO(2): tangent ``theta`` (a scalar, ``[...]``), pose ``R[..., 2, 2]``; Ad and the Jacobians are ones
-    ``[..., 1, 1]``. Where the result is an angle, a single element comes back as a scalar (``np.float64``)."""
-
-    _prefix = "so2"
-    _shapes = dict(T="theta[...]", P="R[..., 2, 2]", J="ones[..., 1, 1]", X="p[..., 2]", LOG="")
+    """SO(2): tangent ``theta`` (a scalar, ``(*)``), pose ``R (*, 2, 2)``; Ad and the Jacobians are ones
+    ``(*, 1, 1)``. Where the result is an angle, a single element comes back as a scalar (``np.float64``)."""
 
     @staticmethod
     def exp(theta):
-        """Exp: angle ``theta`` (scalar or ``[...]``) -> ``R[..., 2, 2] = [[cos, -sin], [sin, cos]]``.
+        """Exp: angle ``theta`` (scalar or ``(*)``) -> ``R (*, 2, 2) = [[cos, -sin], [sin, cos]]``.
 
         Raises ValueError (DomainError) for NaN/inf."""
         return _unary(_L.so2_exp, "SO2.exp", "theta", theta)
 
     @staticmethod
     def log(R):
-        """Log: ``R[..., 2, 2]`` -> angle ``[...]`` in ``(-pi, pi]`` (``atan2(R10, R00)``, ``+pi`` at pi); a single
+        """Log: ``R (*, 2, 2)`` -> angle ``(*)`` in ``(-pi, pi]`` (``atan2(R10, R00)``, ``+pi`` at pi); a single
         rotation gives a scalar. Raises ValueError for a wrong shape, NaN/inf or a non-rotation."""
         return _scalar(_unary(_L.so2_log, "SO2.log", "R", R))
 
     @staticmethod
     def vee(M):
-        """vee: ``M[..., 2, 2]`` -> ``theta[...]`` = ``(M10 - M01) / 2`` (a scalar for a single matrix)."""
+        """vee: ``M (*, 2, 2)`` -> ``theta (*)`` = ``(M10 - M01) / 2`` (a scalar for a single matrix)."""
         return _scalar(_unary(_L.so2_vee, "SO2.vee", "M", M))
 
 
-@_group
-class SO3:
-    """SO(3): tangent ``omega[..., 3]``, pose ``R[..., 3, 3]``, Ad and Jacobians ``[..., 3, 3]``."""
-
-    _prefix = "so3"
-    _shapes = dict(T="omega[..., 3]", P="R[..., 3, 3]", J="[..., 3, 3]", X="p[..., 3]",
-                   LOG="Angle in [0, pi]; at exactly pi the axis's largest-magnitude component is positive.")
-
-
-@_group
-class SE2:
-    """SE(2): tangent ``[v_x, v_y, omega][..., 3]``, pose ``H[..., 3, 3]`` (homogeneous), Ad and Jacobians
-    ``[..., 3, 3]``; ``act`` maps 2-D points ``[..., 2]``."""
-
-    _prefix = "se2"
-    _shapes = dict(T="xi[..., 3] = [v_x, v_y, omega]", P="H[..., 3, 3]", J="[..., 3, 3]", X="p[..., 2]",
-                   LOG="omega in (-pi, pi].")
-
-
-@_group
-class SE3:
-    """SE(3): tangent ``[v; omega][..., 6]`` (linear first), pose ``H[..., 4, 4]`` (homogeneous), Ad and Jacobians
-    ``[..., 6, 6]``; ``act`` maps 3-D points ``[..., 3]``."""
-
-    _prefix = "se3"
-    _shapes = dict(T="xi[..., 6] = [v; omega]", P="H[..., 4, 4]", J="[..., 6, 6]", X="p[..., 3]",
-                   LOG="Rotation angle in [0, pi] (at exactly pi as SO3.log).")
+# The other groups need nothing of their own: their maps, names and shapes all come from C++.
+SO3, SE2, SE3 = (_group(type(name, (), {"__module__": __name__})) for name in ("SO3", "SE2", "SE3"))
 
 
 class S2:
-    """The unit sphere S2 (not a group). Points ``x[..., 3]`` (unit), tangent coordinates ``v[..., 2]`` at a base
+    """The unit sphere S2 (not a group). Points ``x (*, 3)`` (unit), tangent coordinates ``v (*, 2)`` at a base
     point ``b`` in the basis ``(e1(b), e2(b))`` = the first two columns of ``R_b``, the minimal rotation taking
     ``e_z`` to ``b`` (``diag(1, -1, -1)`` at the south pole). Points must be unit within 1e-6 (ValueError)."""
 
     @staticmethod
     def exp(v, base=None):
-        """``exp_b(v) = R_b [sin|v| v/|v|; cos|v|]``: ``v[..., 2]``, ``base[..., 3]`` (default: the north pole
-        ``e_z``; batch dimensions broadcast) -> unit ``x[..., 3]``."""
+        """``exp_b(v) = R_b [sin|v| v/|v|; cos|v|]``: ``v (*, 2)``, ``base (*, 3)`` (default: the north pole
+        ``e_z``; batch dimensions broadcast) -> unit ``x (*, 3)``."""
         if base is None:
             return _unary(_L.s2_exp, "S2.exp", "v", v)
         return _binary(_L.s2_exp_at, "S2.exp", "v", v, 1, "base", base, 1)
 
     @staticmethod
     def log(x, base=None):
-        """``log_b(x)``, the inverse of exp: ``x[..., 3]``, ``base[..., 3]`` (default ``e_z``) -> ``v[..., 2]`` with
+        """``log_b(x)``, the inverse of exp: ``x (*, 3)``, ``base (*, 3)`` (default ``e_z``) -> ``v (*, 2)`` with
         ``|v|`` in ``[0, pi]``; ``(pi, 0)`` at the antipode exactly."""
         if base is None:
             return _unary(_L.s2_log, "S2.log", "x", x)
@@ -206,21 +195,21 @@ class S2:
 
     @staticmethod
     def tangent_basis(base):
-        """``[e1, e2]``: ``base[..., 3]`` -> ``[..., 3, 2]``, the first two columns of ``R_b`` (orthonormal, tangent
+        """``[e1, e2]``: ``base (*, 3)`` -> ``(*, 3, 2)``, the first two columns of ``R_b`` (orthonormal, tangent
         at ``base``)."""
         return _unary(_L.s2_tangent_basis, "S2.tangent_basis", "base", base)
 
     @staticmethod
     def base_rotation(base):
-        """``R_b``: ``base[..., 3]`` -> ``[..., 3, 3]`` (third column ``base``)."""
+        """``R_b``: ``base (*, 3)`` -> ``(*, 3, 3)`` (third column ``base``)."""
         return _unary(_L.s2_base_rotation, "S2.base_rotation", "base", base)
 
     @staticmethod
     def exp_derivative(v):
-        """The derivative of ``v -> [sin|v| v/|v|; cos|v|]``: ``v[..., 2]`` -> ``[..., 3, 2]``."""
+        """The derivative of ``v -> [sin|v| v/|v|; cos|v|]``: ``v (*, 2)`` -> ``(*, 3, 2)``."""
         return _unary(_L.s2_exp_derivative, "S2.exp_derivative", "v", v)
 
     @staticmethod
     def is_valid(x, tol: float = DEFAULT_TOLERANCE):
-        """True (bool, or bool array ``[...]``) where x is finite with ``||x| - 1| <= tol``."""
+        """True (bool, or bool array ``(*)``) where x is finite with ``||x| - 1| <= tol``."""
         return _scalar(_L.s2_is_valid(_arr(x, "S2.is_valid", "x"), float(tol)))

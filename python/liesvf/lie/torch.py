@@ -1,4 +1,4 @@
-# One file, not one per group (~890 lines): the groups share the 0/0 series; SE(2), SE(3), S2 build on the SO maps.
+# One file, not one per group (~940 lines): the groups share the 0/0 series; SE(2), SE(3), S2 build on the SO maps.
 r"""The Lie-group maps of docs/conventions.md in torch, for training.
 
 Everything here is batched over leading dimensions (written :math:`*`; batch dimensions broadcast where a
@@ -42,6 +42,7 @@ __all__ = [
     "se3_hat", "se3_vee", "se3_exp", "se3_log", "se3_adjoint", "se3_q", "se3_left_jacobian",
     "se3_right_jacobian", "se3_left_jacobian_inv", "se3_right_jacobian_inv",
     "s2_base_rotation", "s2_tangent_basis", "s2_exp_at", "s2_log_at", "s2_exp_derivative",
+    "SO2", "SO3", "SE2", "SE3", "S2",
     "chart_log", "chart_exp", "chart_differential", "GROUPS",
 ]
 
@@ -96,7 +97,8 @@ def _homogeneous(r: Tensor, p: Tensor) -> Tensor:
 
 
 # ------------------------------------------------------------------------------------------------------------
-# the 0/0 coefficients, as functions of t2 = theta^2
+# the 0/0 coefficients, as functions of t2 = theta^2, named as in C++ (lie::coeff::sinc, b, c, e, d, q2, q3 in
+# cpp/include/liesvf/lie/common.hpp): _coeff_<name>(t2), its Taylor coefficients _<NAME>_SERIES
 
 _SERIES_T2 = 1.0  # series for theta < 1; with _N terms the truncation is < 1e-19 there
 _N = 12
@@ -118,15 +120,15 @@ def _bernoulli(n: int) -> Fraction:
 
 
 # sin(t)/t, (1 - cos t)/t^2, (t - sin t)/t^3, (sin t - t cos t)/t^3
-_A = _coefs(lambda k: Fraction((-1) ** k, _fact(2 * k + 1)))
-_B = _coefs(lambda k: Fraction((-1) ** k, _fact(2 * k + 2)))
-_C = _coefs(lambda k: Fraction((-1) ** k, _fact(2 * k + 3)))
-_F = _coefs(lambda k: Fraction((-1) ** k * (2 * k + 2), _fact(2 * k + 3)))
+_SINC_SERIES = _coefs(lambda k: Fraction((-1) ** k, _fact(2 * k + 1)))
+_B_SERIES = _coefs(lambda k: Fraction((-1) ** k, _fact(2 * k + 2)))
+_C_SERIES = _coefs(lambda k: Fraction((-1) ** k, _fact(2 * k + 3)))
+_E_SERIES = _coefs(lambda k: Fraction((-1) ** k * (2 * k + 2), _fact(2 * k + 3)))
 # Barfoot's Q coefficients: (t^2 + 2 cos t - 2)/(2 t^4), (2t - 3 sin t + t cos t)/(2 t^5)
-_G = _coefs(lambda k: Fraction((-1) ** k, _fact(2 * k + 4)))
-_H = _coefs(lambda k: Fraction((-1) ** k * (k + 1), _fact(2 * k + 5)))
+_Q2_SERIES = _coefs(lambda k: Fraction((-1) ** k, _fact(2 * k + 4)))
+_Q3_SERIES = _coefs(lambda k: Fraction((-1) ** k * (k + 1), _fact(2 * k + 5)))
 # (1 - (t/2) cot(t/2))/t^2 = -sum_{n>=1} (-1)^n B_2n t^(2n-2)/(2n)!  (B: Bernoulli numbers; radius 2 pi)
-_D = _coefs(lambda k: -((-1) ** (k + 1)) * _bernoulli(2 * k + 2) / _fact(2 * k + 2))
+_D_SERIES = _coefs(lambda k: -((-1) ** (k + 1)) * _bernoulli(2 * k + 2) / _fact(2 * k + 2))
 # atan(x)/x, for the SO(3) / S2 log at small angles (used for x^2 < 0.01: truncation < 1e-19)
 _LOG_X2 = 0.01
 _ATAN = tuple(float(Fraction((-1) ** k, 2 * k + 1)) for k in range(10))
@@ -147,34 +149,34 @@ def _coef(t2: Tensor, coefs: Sequence[float], closed: Callable[[Tensor], Tensor]
     return torch.where(small, _horner(ts, coefs), closed(torch.sqrt(tb)))
 
 
-def _cA(t2):
-    return _coef(t2, _A, lambda t: torch.sin(t) / t)
+def _coeff_sinc(t2):
+    return _coef(t2, _SINC_SERIES, lambda t: torch.sin(t) / t)
 
 
-def _cB(t2):
+def _coeff_b(t2):
     # 2 sin^2(t/2) has no cancellation, unlike 1 - cos t
-    return _coef(t2, _B, lambda t: 2.0 * torch.sin(0.5 * t) ** 2 / (t * t))
+    return _coef(t2, _B_SERIES, lambda t: 2.0 * torch.sin(0.5 * t) ** 2 / (t * t))
 
 
-def _cC(t2):
-    return _coef(t2, _C, lambda t: (t - torch.sin(t)) / t ** 3)
+def _coeff_c(t2):
+    return _coef(t2, _C_SERIES, lambda t: (t - torch.sin(t)) / t ** 3)
 
 
-def _cF(t2):
-    return _coef(t2, _F, lambda t: (torch.sin(t) - t * torch.cos(t)) / t ** 3)
+def _coeff_e(t2):
+    return _coef(t2, _E_SERIES, lambda t: (torch.sin(t) - t * torch.cos(t)) / t ** 3)
 
 
-def _cG(t2):
-    return _coef(t2, _G, lambda t: (0.5 * t * t - 2.0 * torch.sin(0.5 * t) ** 2) / t ** 4)
+def _coeff_q2(t2):
+    return _coef(t2, _Q2_SERIES, lambda t: (0.5 * t * t - 2.0 * torch.sin(0.5 * t) ** 2) / t ** 4)
 
 
-def _cH(t2):
-    return _coef(t2, _H, lambda t: (2.0 * t - 3.0 * torch.sin(t) + t * torch.cos(t)) / (2.0 * t ** 5))
+def _coeff_q3(t2):
+    return _coef(t2, _Q3_SERIES, lambda t: (2.0 * t - 3.0 * torch.sin(t) + t * torch.cos(t)) / (2.0 * t ** 5))
 
 
-def _cD(t2):
+def _coeff_d(t2):
     # cot form: finite through pi (singular only at 2 pi)
-    return _coef(t2, _D, lambda t: (1.0 - 0.5 * t * torch.cos(0.5 * t) / torch.sin(0.5 * t)) / (t * t))
+    return _coef(t2, _D_SERIES, lambda t: (1.0 - 0.5 * t * torch.cos(0.5 * t) / torch.sin(0.5 * t)) / (t * t))
 
 
 def _theta_over_sin(s2: Tensor, c: Tensor, use: Tensor) -> Tensor:
@@ -338,7 +340,7 @@ def so3_exp(w: Tensor) -> Tensor:
     """
     w = _check(w, (3,), "w")
     t2 = (w * w).sum(-1)
-    return _so3_poly(w, _cA(t2), _cB(t2))
+    return _so3_poly(w, _coeff_sinc(t2), _coeff_b(t2))
 
 
 def so3_log(r: Tensor) -> Tensor:
@@ -408,7 +410,7 @@ def so3_left_jacobian(w: Tensor) -> Tensor:
     """
     w = _check(w, (3,), "w")
     t2 = (w * w).sum(-1)
-    return _so3_poly(w, _cB(t2), _cC(t2))
+    return _so3_poly(w, _coeff_b(t2), _coeff_c(t2))
 
 
 def so3_right_jacobian(w: Tensor) -> Tensor:
@@ -434,7 +436,7 @@ def so3_left_jacobian_inv(w: Tensor) -> Tensor:
     """
     w = _check(w, (3,), "w")
     t2 = (w * w).sum(-1)
-    return _so3_poly(w, torch.full_like(t2, -0.5), _cD(t2))
+    return _so3_poly(w, torch.full_like(t2, -0.5), _coeff_d(t2))
 
 
 def so3_right_jacobian_inv(w: Tensor) -> Tensor:
@@ -488,13 +490,13 @@ def _rot2(a: Tensor, b: Tensor) -> Tensor:
 
 def _se2_v(w: Tensor) -> Tensor:
     t2 = w * w
-    return _rot2(_cA(t2), w * _cB(t2))
+    return _rot2(_coeff_sinc(t2), w * _coeff_b(t2))
 
 
 def _se2_v_inv(w: Tensor) -> Tensor:
     """``V(w)^-1 = [[a, w/2], [-w/2, a]]``, ``a = (w/2) cot(w/2)``."""
     t2 = w * w
-    return _rot2(1.0 - t2 * _cD(t2), -0.5 * w)
+    return _rot2(1.0 - t2 * _coeff_d(t2), -0.5 * w)
 
 
 def se2_exp(xi: Tensor) -> Tensor:
@@ -553,7 +555,7 @@ def se2_left_jacobian(xi: Tensor) -> Tensor:
     xi = _check(xi, (3,), "xi")
     vx, vy, w = xi.unbind(-1)
     t2 = w * w
-    a, b, p = _cA(t2), _cB(t2), w * _cC(t2)
+    a, b, p = _coeff_sinc(t2), _coeff_b(t2), w * _coeff_c(t2)
     col = torch.stack([p * vx + b * vy, -b * vx + p * vy], dim=-1)
     return _homogeneous(_rot2(a, w * b), col)
 
@@ -582,7 +584,7 @@ def se2_left_jacobian_inv(xi: Tensor) -> Tensor:
     xi = _check(xi, (3,), "xi")
     vx, vy, w = xi.unbind(-1)
     t2 = w * w
-    b, p = _cB(t2), w * _cC(t2)
+    b, p = _coeff_b(t2), w * _coeff_c(t2)
     col = torch.stack([p * vx + b * vy, -b * vx + p * vy], dim=-1)
     vinv = _se2_v_inv(w)
     return _homogeneous(vinv, -_mv(vinv, col))
@@ -646,9 +648,9 @@ def se3_exp(xi: Tensor) -> Tensor:
     k = so3_hat(w)
     k2 = k @ k
     eye = _eye(3, xi)
-    b = _cB(t2)[..., None, None]
-    r = eye + _cA(t2)[..., None, None] * k + b * k2
-    v = eye + b * k + _cC(t2)[..., None, None] * k2
+    b = _coeff_b(t2)[..., None, None]
+    r = eye + _coeff_sinc(t2)[..., None, None] * k + b * k2
+    v = eye + b * k + _coeff_c(t2)[..., None, None] * k2
     return _homogeneous(r, _mv(v, xi[..., :3]))
 
 
@@ -699,9 +701,9 @@ def se3_q(xi: Tensor) -> Tensor:
     kv, kw = so3_hat(xi[..., :3]), so3_hat(w)
     wv, vw = kw @ kv, kv @ kw
     wvw = wv @ kw
-    c = _cC(t2)[..., None, None]
-    g = _cG(t2)[..., None, None]
-    hh = _cH(t2)[..., None, None]
+    c = _coeff_c(t2)[..., None, None]
+    g = _coeff_q2(t2)[..., None, None]
+    hh = _coeff_q3(t2)[..., None, None]
     return (0.5 * kv + c * (wv + vw + wvw) + g * (kw @ wv + vw @ kw - 3.0 * wvw)
             + hh * (wvw @ kw + kw @ wvw))
 
@@ -807,7 +809,7 @@ def s2_tangent_basis(base: Tensor) -> Tensor:
 def _s2_e(v: Tensor) -> Tensor:
     """``E(v) = [sin|v| v/|v|; cos|v|]``."""
     t2 = (v * v).sum(-1)
-    return torch.cat([_cA(t2)[..., None] * v, (1.0 - t2 * _cB(t2))[..., None]], dim=-1)
+    return torch.cat([_coeff_sinc(t2)[..., None] * v, (1.0 - t2 * _coeff_b(t2))[..., None]], dim=-1)
 
 
 def s2_exp_derivative(v: Tensor) -> Tensor:
@@ -822,8 +824,8 @@ def s2_exp_derivative(v: Tensor) -> Tensor:
     """
     v = _check(v, (2,), "v")
     t2 = (v * v).sum(-1)
-    a = _cA(t2)[..., None, None]
-    top = a * _eye(2, v) - _cF(t2)[..., None, None] * (v[..., :, None] * v[..., None, :])
+    a = _coeff_sinc(t2)[..., None, None]
+    top = a * _eye(2, v) - _coeff_e(t2)[..., None, None] * (v[..., :, None] * v[..., None, :])
     return torch.cat([top, -a * v[..., None, :]], dim=-2)
 
 
@@ -861,6 +863,51 @@ def s2_log_at(x: Tensor, base: Tensor) -> Tensor:
     v = yt * _theta_over_sin(s2, c, ~antipode)[..., None]
     pi = torch.stack([torch.full_like(c, math.pi), torch.zeros_like(c)], dim=-1)
     return torch.where(antipode[..., None], pi, v)
+
+
+# ------------------------------------------------------------------------------------------------------------
+# one vocabulary: the maps above under the names of liesvf.lie (numpy) and of C++ (lie::SO3::left_jacobian):
+# lt.SO3.left_jacobian is lt.so3_left_jacobian, lt.S2.exp(v, base) is lt.s2_exp_at(v, base)
+
+_GROUP_MAPS = ("hat", "vee", "exp", "log", "adjoint", "left_jacobian", "right_jacobian", "left_jacobian_inv",
+               "right_jacobian_inv")
+
+
+def _group_namespace(name: str) -> type:
+    prefix = name.lower()
+    body = {m: staticmethod(globals()[f"{prefix}_{m}"]) for m in _GROUP_MAPS}
+    body["__doc__"] = (f"{name}'s maps in torch, named as ``liesvf.lie.{name}`` (numpy) and ``lie::{name}`` (C++): "
+                       f"``{name}.exp`` is :func:`{prefix}_exp`, and so on for {', '.join(_GROUP_MAPS)}.")
+    body["__module__"] = __name__
+    return type(name, (), body)
+
+
+SO2, SO3, SE2, SE3 = (_group_namespace(n) for n in ("SO2", "SO3", "SE2", "SE3"))
+
+
+def _north_pole(like: Tensor) -> Tensor:
+    return torch.zeros_like(like).index_fill(-1, torch.tensor([2], device=like.device), 1.0)
+
+
+class S2:
+    """S2's maps in torch, named and ordered as ``liesvf.lie.S2`` (numpy) and ``s2::exp(v, base)`` (C++): the
+    tangent or point first, the base point last (default: the north pole ``e_z``)."""
+
+    @staticmethod
+    def exp(v: Tensor, base: Tensor | None = None) -> Tensor:
+        """:func:`s2_exp_at`; ``v`` :math:`(*, 2)`, ``base`` :math:`(*, 3)` (default ``e_z``) -> :math:`(*, 3)`."""
+        v = _check(v, (2,), "v")
+        return _s2_e(v) if base is None else s2_exp_at(v, base)
+
+    @staticmethod
+    def log(x: Tensor, base: Tensor | None = None) -> Tensor:
+        """:func:`s2_log_at`; ``x`` :math:`(*, 3)`, ``base`` :math:`(*, 3)` (default ``e_z``) -> :math:`(*, 2)`."""
+        x = _check(x, (3,), "x")
+        return s2_log_at(x, _north_pole(x) if base is None else base)
+
+    tangent_basis = staticmethod(s2_tangent_basis)
+    base_rotation = staticmethod(s2_base_rotation)
+    exp_derivative = staticmethod(s2_exp_derivative)
 
 
 # ------------------------------------------------------------------------------------------------------------
