@@ -4,6 +4,7 @@ See docs/conventions.md for the chart and the velocity convention of each group.
 """
 from __future__ import annotations
 
+from ._core import ModelError
 from ._core import group_facts as _group_facts
 
 # The table is written once, in C++ (cpp/src/field/groups.cpp), and read from there.
@@ -26,7 +27,7 @@ GAMMA_MAX = 0.9
 
 
 def check_group(group: str) -> str:
-    """Return ``group`` normalised to upper case, or raise ValueError."""
+    """Return ``group`` normalised to upper case, or raise ``liesvf.ModelError`` (a ValueError), as C++ does."""
     if not isinstance(group, str) or group.upper() not in GROUPS:
-        raise ValueError(f"unknown group {group!r}; expected one of {', '.join(GROUPS)}")
+        raise ModelError(f"unknown group {group!r}; expected one of {', '.join(GROUPS)}")
     return group.upper()

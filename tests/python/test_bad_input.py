@@ -340,3 +340,26 @@ def test_time_of_the_wrong_type(fields, kuka):
     c = liesvf.VelocityController(kuka, fields["SE3"])
     with pytest.raises((TypeError, ValueError)):
         c.update(KUKA_Q, t="now")
+
+
+def test_training_side_errors_are_typed_as_in_cpp():
+    """StableVectorField and the group table raise the C++ error types (all ValueError): an unknown group is a
+    ModelError (as group_from_name), a target of the wrong shape a ShapeError, a NaN or non-rigid target a
+    DomainError."""
+    from liesvf import groups
+    from liesvf.field.chart import _group
+    from liesvf.field.model import StableVectorField
+
+    for check in (groups.check_group, _group):
+        with pytest.raises(ModelError, match="unknown group"):
+            check("SE4")
+    with pytest.raises(ShapeError, match="shape"):
+        StableVectorField("SO3", target=np.eye(4))
+    bad = np.eye(4)
+    bad[0, 0] = np.nan
+    with pytest.raises(DomainError, match="NaN"):
+        StableVectorField("SE3", target=bad)
+    with pytest.raises(DomainError, match="orthonormal"):
+        StableVectorField("SE3", target=np.diag([1.0, 1.0, -1.0, 1.0]))
+    with pytest.raises(DomainError, match="unit"):
+        StableVectorField("S2", target=[0.0, 0.0, 2.0])

@@ -104,7 +104,7 @@ def step_velocity(group: str, x0: np.ndarray, x1: np.ndarray, dt: float) -> np.n
 
 
 def rpy_to_matrix(rpy: np.ndarray) -> np.ndarray:
-    """R = Rz(yaw) Ry(pitch) Rx(roll) for rpy ``[..., 3]`` = (roll, pitch, yaw) -> ``[..., 3, 3]``."""
+    """R = Rz(yaw) Ry(pitch) Rx(roll) for rpy ``(*, 3)`` = (roll, pitch, yaw) -> ``(*, 3, 3)``."""
     a, b, c = np.moveaxis(np.asarray(rpy, dtype=np.float64), -1, 0)
     ca, sa, cb, sb, cc, sc = np.cos(a), np.sin(a), np.cos(b), np.sin(b), np.cos(c), np.sin(c)
     r = np.empty(a.shape + (3, 3))

@@ -133,17 +133,17 @@ SETTINGS = {
 
 
 def joint_points(q: np.ndarray) -> np.ndarray:
-    """The joint positions and the tool point ``[..., 6, 2]`` (base, joints 2..5, tool) of configurations
-    ``[..., 5]``."""
+    """The joint positions and the tool point ``(*, 6, 2)`` (base, joints 2..5, tool) of configurations
+    ``(*, 5)``."""
     q = np.asarray(q, float)
     phi = np.cumsum(q, -1)
-    steps = LINKS[:, None] * np.stack([np.cos(phi), np.sin(phi)], -1)   # [..., 5, 2]
+    steps = LINKS[:, None] * np.stack([np.cos(phi), np.sin(phi)], -1)   # (*, 5, 2)
     zero = np.zeros(q.shape[:-1] + (1, 2))
     return np.concatenate([zero, np.cumsum(steps, -2)], -2)
 
 
 def tool_se2(q: np.ndarray) -> np.ndarray:
-    """(x, y, yaw) ``[..., 3]`` of the tool point; yaw = the sum of the joint angles, wrapped to (-pi, pi]."""
+    """(x, y, yaw) ``(*, 3)`` of the tool point; yaw = the sum of the joint angles, wrapped to (-pi, pi]."""
     q = np.asarray(q, float)
     p = joint_points(q)[..., -1, :]
     yaw = np.angle(np.exp(1j * q.sum(-1)))
@@ -151,7 +151,7 @@ def tool_se2(q: np.ndarray) -> np.ndarray:
 
 
 def se2_matrix(xyy: np.ndarray) -> np.ndarray:
-    """3x3 homogeneous ``[..., 3, 3]`` of (x, y, yaw) ``[..., 3]``."""
+    """3x3 homogeneous ``(*, 3, 3)`` of (x, y, yaw) ``(*, 3)``."""
     xyy = np.asarray(xyy, float)
     c, s = np.cos(xyy[..., 2]), np.sin(xyy[..., 2])
     out = np.zeros(xyy.shape[:-1] + (3, 3))
@@ -162,7 +162,7 @@ def se2_matrix(xyy: np.ndarray) -> np.ndarray:
 
 
 def _segment_box_distance(a: np.ndarray, b: np.ndarray, box: np.ndarray) -> np.ndarray:
-    """Exact distance between segments ``a -> b`` ``[..., 2]`` and axis-aligned boxes ``[..., 4]`` (broadcast)."""
+    """Exact distance between segments ``a -> b`` ``(*, 2)`` and axis-aligned boxes ``(*, 4)`` (broadcast)."""
     lo, hi = box[..., :2], box[..., 2:]
     d = b - a
     # slab clipping: the segment meets the box iff the parameter intervals of the two slabs overlap inside [0, 1]
@@ -195,15 +195,15 @@ def _segment_box_distance(a: np.ndarray, b: np.ndarray, box: np.ndarray) -> np.n
 
 
 def clearance(q: np.ndarray) -> np.ndarray:
-    """The smallest (capsule surface to box) distance over links and boxes ``[...]`` (negative: penetration)."""
+    """The smallest (capsule surface to box) distance over links and boxes ``(*)`` (negative: penetration)."""
     p = joint_points(q)
-    a, b = p[..., :-1, None, :], p[..., 1:, None, :]        # [..., 5, 1, 2]
+    a, b = p[..., :-1, None, :], p[..., 1:, None, :]        # (*, 5, 1, 2)
     dist = _segment_box_distance(a, b, BOXES) - RADII[:, None]
     return dist.min((-1, -2))
 
 
 def in_collision(q: np.ndarray) -> np.ndarray:
-    """Whether configurations ``[..., 5]`` collide with the wall (bool ``[...]``)."""
+    """Whether configurations ``(*, 5)`` collide with the wall (bool ``(*)``)."""
     return clearance(q) <= 0.0
 
 

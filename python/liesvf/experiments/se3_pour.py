@@ -98,7 +98,7 @@ def kuka():
 
 
 def pose_errors(X: np.ndarray, H: np.ndarray):
-    """|p - p_H| [m] and the angle of R_H^T R [rad] for poses ``[..., 4, 4]`` (H broadcasts)."""
+    """|p - p_H| [m] and the angle of R_H^T R [rad] for poses ``(*, 4, 4)`` (H broadcasts)."""
     from ..lie import SO3
 
     dp = np.linalg.norm(X[..., :3, 3] - H[..., :3, 3], axis=-1)
@@ -156,7 +156,7 @@ def start_sets(robot, target: np.ndarray, n_random: int) -> List[dict]:
 # ----------------------------------------------------------------------------------------------------------------
 # the Euler-angle baseline
 def rpy_from_matrix(R: torch.Tensor) -> torch.Tensor:
-    """(roll, pitch, yaw) ``[..., 3]`` with R = Rz(yaw) Ry(pitch) Rx(roll); principal values, pitch in [-pi/2, pi/2]."""
+    """(roll, pitch, yaw) ``(*, 3)`` with R = Rz(yaw) Ry(pitch) Rx(roll); principal values, pitch in [-pi/2, pi/2]."""
     roll = torch.atan2(R[..., 2, 1], R[..., 2, 2])
     pitch = torch.atan2(-R[..., 2, 0], torch.sqrt(R[..., 0, 0] ** 2 + R[..., 1, 0] ** 2))
     yaw = torch.atan2(R[..., 1, 0], R[..., 0, 0])
@@ -164,7 +164,7 @@ def rpy_from_matrix(R: torch.Tensor) -> torch.Tensor:
 
 
 def euler_rate_matrix(rpy: torch.Tensor) -> torch.Tensor:
-    """E ``[..., 3, 3]``: world angular velocity = E (roll_dot, pitch_dot, yaw_dot); det E = cos(pitch)."""
+    """E ``(*, 3, 3)``: world angular velocity = E (roll_dot, pitch_dot, yaw_dot); det E = cos(pitch)."""
     a, b, c = rpy.unbind(-1)
     cb, sb, cc, sc = torch.cos(b), torch.sin(b), torch.cos(c), torch.sin(c)
     zero, one = torch.zeros_like(a), torch.ones_like(a)

@@ -10,6 +10,7 @@ from __future__ import annotations
 import torch
 from torch import Tensor
 
+from .._core import ModelError
 from ..groups import POSE_SHAPE, TANGENT_DIM
 from ..lie.torch import (GROUPS, _blocks, _check, _homogeneous, _mv, _ones11, _t, _tensor, s2_base_rotation,
                          s2_exp_at, s2_exp_derivative, s2_log_at, so2_exp, so2_log, so3_exp, so3_left_jacobian, so3_log)
@@ -28,7 +29,7 @@ def _like(ref: Tensor, x) -> Tensor:
 
 def _group(group: str) -> str:
     if not isinstance(group, str) or group not in GROUPS:
-        raise ValueError(f"unknown group {group!r}; expected one of {', '.join(GROUPS)}")
+        raise ModelError(f"unknown group {group!r}; expected one of {', '.join(GROUPS)}")
     return group
 
 

@@ -8,7 +8,7 @@ S2 an ambient tangent 3-vector)::
 
     field = liesvf.VectorField.load("pour.safetensors")
     v = field(x)                      # one pose -> (m,)
-    V = field.evaluate(X)             # [..., *pose_shape] -> [..., m], multi-threaded
+    V = field.evaluate(X)             # (*, *pose_shape) -> (*, m), multi-threaded
     field.latent(x), field.potential(x), field.flow_jacobian(x)
     field(x, target=goal)             # any method: move the goal
     VelocityController(robot, field)  # SE3 fields convert to TaskSpaceField (or field.task_field())

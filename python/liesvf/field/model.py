@@ -20,6 +20,7 @@ from torch import nn
 
 from ..groups import (GAMMA_MAX, LIPSCHITZ_ALPHA, POSE_SHAPE, POSITION_DIM, TANGENT_DIM, VELOCITY_DIM,
                       check_group)
+from .._core import DomainError, ShapeError
 from .chart import chart_differential, chart_log
 from .euler_flow import EulerFlowMixin, SpectralLinear
 from .file_format import FORMAT_NAME, FORMAT_VERSION, FORMAT_VERSION_SPEED, FORMAT_VERSION_SPLINE, atomic_write
@@ -66,7 +67,14 @@ class StableVectorField(EulerFlowMixin, LatentDynamicsMixin, nn.Module):
         spline_log_slope: E, every spline slope in ``[e^-2E, e^2E]``; spline_lipschitz: L_c, each conditioner's
             Lipschitz bound.
 
-    ``forward(x)``: poses ``[B, *pose_shape]`` -> velocities ``[B, m]``.
+    ``forward(x)``: poses ``(B, *pose_shape)`` -> velocities ``(B, m)``.
+
+    Example::
+
+        field = StableVectorField("SE3", target=H_goal, bounds=0.5)   # spline flow, the default
+        V = field(X)                              # (B, 4, 4) -> (B, 6) = [p_dot; omega] (docs/conventions.md)
+        liesvf.train.fit(field, demos, steps=3000)
+        field.export("pour.safetensors")          # liesvf.VectorField.load(...) evaluates it in C++
     """
 
     def __init__(self, group: str, target: Optional[ArrayLike] = None, bounds: Optional[ArrayLike] = None,
@@ -302,18 +310,18 @@ def _as_target(group: str, target: Optional[ArrayLike]) -> torch.Tensor:
     else:
         t = target.detach().cpu().double().numpy() if isinstance(target, torch.Tensor) else np.asarray(target, float)
     if t.shape != shape:
-        raise ValueError(f"{group} target must have shape {shape}, got {t.shape}")
+        raise ShapeError(f"{group} target must have shape {shape}, got {t.shape}")
     if not np.all(np.isfinite(t)):
-        raise ValueError(f"{group} target contains NaN or inf")
+        raise DomainError(f"{group} target contains NaN or inf")
     if group == "S2":
         if abs(np.linalg.norm(t) - 1.0) > 1e-6:
-            raise ValueError("S2 target must be a unit 3-vector")
+            raise DomainError("S2 target must be a unit 3-vector")
         t = t / np.linalg.norm(t)
     else:
         n = 2 if group in ("SO2", "SE2") else 3
         r = t[:n, :n]
         if np.abs(r.T @ r - np.eye(n)).max() > 1e-6 or abs(np.linalg.det(r) - 1.0) > 1e-6:
-            raise ValueError(f"{group} target rotation is not orthonormal with det +1")
+            raise DomainError(f"{group} target rotation is not orthonormal with det +1")
         if group in ("SE2", "SE3") and np.abs(t[n, :] - np.r_[np.zeros(n), 1.0]).max() > 1e-12:
-            raise ValueError(f"{group} target last row must be [0 ... 0 1]")
+            raise DomainError(f"{group} target last row must be [0 ... 0 1]")
     return torch.tensor(t, dtype=torch.float64)
