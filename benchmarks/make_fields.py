@@ -40,6 +40,14 @@ STEPS = [1, 2, 5, 10, 20, 40]
 BOUNDS = 1.0  # metres: the workspace box half-width (poses are drawn well inside)
 
 
+def model_label(cfg: dict) -> str:
+    """How the report names a model: "spline flow, conditioners 32-32" or "Euler flow, 32-32, K=10"."""
+    widths = "-".join([str(cfg["hidden"])] * cfg["layers"])
+    if cfg["flow"] == "spline":
+        return f"spline flow, conditioners {widths}"
+    return f"Euler flow, {widths}, K={cfg['steps']}"
+
+
 def field_specs() -> dict:
     specs = {
         "se3_default": ("SE3", DEFAULT),

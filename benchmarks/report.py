@@ -353,7 +353,7 @@ W1_INTENSITY = 14.0 / 8.0  # flop per byte of W_1: the paper model's W_1 is stre
 
 
 def section_targets(r):
-    env, rl = r.env, r.rl
+    env, rl, mf = r.env, r.rl, _make_fields()
     paper, pf, best_peak = r.paper, r.paper_flops, r.best_peak
     gflops_paper, frac = r.paper_gflops, r.paper_peak_fraction
     upd = r.get("Kuka/Update/se3_default")
@@ -376,7 +376,8 @@ def section_targets(r):
          f"{pf / 1e6:.1f} MFLOP | {gflops_paper:.1f} GFLOP/s at p50 = **{100 * frac:.0f} %** of peak "
          f"({100 * frac - 50:+.0f} points against the 50 % target; 50 % is p50 <= {fmt_t(pf / (0.5 * best_peak))}) "
          f"| {ok(frac, 0.5, below=False)} (limits: below) |",
-         f"| default model (32-32, K=10), full `VelocityController::update` (KUKA LWR4, 7 DoF): p99 <= 50 µs "
+         f"| default model ({mf.model_label(mf.DEFAULT)}), full `VelocityController::update` (KUKA LWR4, 7 DoF): "
+         f"p99 <= 50 µs "
          f"| CPU p99 {fmt_t(upd['cpu_p99_ns'])} (p50 {fmt_t(upd['cpu_p50_ns'])}); wall p99 {fmt_t(upd['p99_ns'])} "
          f"| {ok(upd['cpu_p99_ns'], TARGETS['update_p99_ns'])} |",
          f"| batched default-model SE(3) evaluation, 2 threads (batch {BIG_BATCH}): >= 200k poses/s "
@@ -532,15 +533,19 @@ def section_controller(r):
          "",
          "| benchmark | CPU p50 | CPU p99 | wall p50 | wall p99 | native CPU p50 | native CPU p99 |",
          "|---|---|---|---|---|---|---|"]
+    mf = _make_fields()
     for key in ("Kuka/FkAndJacobian", "Kuka/Update/analytic", "Kuka/FieldTwist/se3_default", "Kuka/Update/se3_default",
-                "Kuka/FieldTwist/se3_paper", "Kuka/Update/se3_paper"):
+                "Kuka/FieldTwist/se3_euler", "Kuka/Update/se3_euler", "Kuka/FieldTwist/se3_paper",
+                "Kuka/Update/se3_paper"):
         if key in r.cpp:
             row, rn = r.get(key), r.get(key, r.native)
             L.append(f"| {key} | {fmt_t(row['cpu_p50_ns'])} | {fmt_t(row['cpu_p99_ns'])} | {fmt_t(row['p50_ns'])} "
                      f"| {fmt_t(row['p99_ns'])} | {fmt_t(rn['cpu_p50_ns'])} | {fmt_t(rn['cpu_p99_ns'])} |")
     L += ["",
           "`Update/analytic` is the controller's own cost (FK + Jacobian, DLS, limits) with the closed-form "
-          "LogLinearField; `FieldTwist` the learned field alone.",
+          "LogLinearField; `FieldTwist` the learned field alone. Models: `se3_default` = the library's default "
+          f"({mf.model_label(mf.DEFAULT)}), `se3_euler` = the same with the Euler flow "
+          f"({mf.model_label(mf.EULER)}), `se3_paper` = the paper's ({mf.model_label(mf.PAPER)}).",
           ""]
     return L
 

@@ -98,6 +98,7 @@ def write_fake_results(d, update_p99_us=30.0, batch_cpu_ns_per_pose=8e3):
                  ("Kuka/FieldTwist/se3_paper", 360 * US), ("Kuka/Update/se3_paper", 370 * US)):
         ctl += _lat(k, t)
     ctl += _lat("Kuka/Update/se3_default", 15 * US, cpu_p99=update_p99_us * US, wall_p99=2 * update_p99_us * US)
+    ctl += _lat("Kuka/Update/se3_euler", 9 * US) + _lat("Kuka/FieldTwist/se3_euler", 7 * US)
     _gbench(os.path.join(d, "bench_controller.json"), ctl)
 
     # -march=native: a few of the same benchmarks, faster
@@ -206,6 +207,9 @@ def test_every_section_and_the_plot(results, tmp_path):
     assert sum(report.NOTES in line for line in lines) == 1
     assert os.path.exists(os.path.join(REPO, report.NOTES))
     assert "How the evaluator got here" not in text and "Firecracker" not in text
+    # the Euler flow's controller rows sit beside the default's, each model named
+    assert any(line.startswith("| Kuka/Update/se3_euler | 9.0 µs") for line in lines)
+    assert "`se3_euler` = the same with the Euler flow (Euler flow, 32-32, K=10)" in text
     # numbers from the fake files reach their tables
     assert "| SSE2 mul + add (all a build without `-march` can use) | 20.0 |" in lines
     assert "| SO3_Exp | 31 ns | 32 ns |" in lines
@@ -218,7 +222,10 @@ def test_every_section_and_the_plot(results, tmp_path):
 def test_target_verdicts_follow_the_numbers(tmp_path):
     met = write_fake_results(str(tmp_path / "met"), update_p99_us=30.0, batch_cpu_ns_per_pose=8e3)
     text, _ = _build(met, tmp_path)
-    upd = _target_row(text, "default model (32-32, K=10), full `VelocityController::update`")
+    # the default model is named from the library's defaults (make_fields reads StableVectorField's signature)
+    label = report._make_fields().model_label(report._make_fields().DEFAULT)
+    assert label.startswith("spline flow")
+    upd = _target_row(text, f"default model ({label}), full `VelocityController::update`")
     assert "CPU p99 30.0 µs" in upd and _verdict(upd) == "**met**"
     paper = _target_row(text, "paper-size SE(3) field")
     assert "CPU p99 700.0 µs" in paper and _verdict(paper) == "**met**"  # <= 1 ms
@@ -234,7 +241,10 @@ def test_target_verdicts_follow_the_numbers(tmp_path):
     unmet = write_fake_results(str(tmp_path / "unmet"), update_p99_us=80.0, batch_cpu_ns_per_pose=20e3)
     (tmp_path / "out").mkdir()
     text, _ = _build(unmet, tmp_path / "out")
-    upd = _target_row(text, "default model (32-32, K=10), full `VelocityController::update`")
+    # the default model is named from the library's defaults (make_fields reads StableVectorField's signature)
+    label = report._make_fields().model_label(report._make_fields().DEFAULT)
+    assert label.startswith("spline flow")
+    upd = _target_row(text, f"default model ({label}), full `VelocityController::update`")
     assert "CPU p99 80.0 µs" in upd and _verdict(upd) == "**not met**"
     batch = _target_row(text, "batched default-model SE(3) evaluation")
     assert "CPU-bound 100.0 k/s" in batch
