@@ -1,8 +1,9 @@
 // liesvf._core.lie: the Lie-group core (cpp/include/liesvf/lie, docs/conventions.md) on numpy arrays.
-// Every function is batched over leading dimensions: `se3_exp(xi[..., 6]) -> [..., 4, 4]`, looping in C++ over a
+// Every function is batched over leading dimensions: `se3_exp(xi (*, 6)) -> (*, 4, 4)`, looping in C++ over a
 // C-contiguous float64 copy of the input. Functions of two arrays need equal batch shapes (the Python layer,
-// liesvf.lie, broadcasts first). Names are `<group>_<function>`, groups so2, so3, se2, se3, s2. The SO(2)
-// tangent is a scalar (theta[...]); its Ad and Jacobians (all 1) come back as [..., 1, 1].
+// liesvf.lie, broadcasts first). Names are `<group>_<function>`, groups so2, so3, se2, se3, s2; the group
+// functions come from one template over the group structs (bind_group<G>). The SO(2) tangent is a scalar
+// (theta (*)); its Ad and Jacobians (all 1) come back as (*, 1, 1).
 // Errors: wrong trailing shape -> ShapeError; NaN/inf, a non-orthonormal rotation (beyond
 // lie::kDefaultTolerance), a bad homogeneous row or a non-unit S2 point -> DomainError (both ValueError).
 #include <pybind11/numpy.h>
@@ -205,7 +206,13 @@ std::string lower(std::string s) {
   for (char& c : s) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
   return s;
 }
-std::string dims_doc(const char* name, const Shape& d) { return std::string(name) + dims_str(d); }
+// Docstring shapes in zuko's notation: "(*, 3)", "(*)" (error messages keep numpy's "[..., 3]").
+std::string shape_doc(const Shape& d) {
+  std::string s = "(*";
+  for (auto k : d) s += ", " + std::to_string(k);
+  return s + ")";
+}
+std::string dims_doc(const char* name, const Shape& d) { return std::string(name) + " " + shape_doc(d); }
 
 // One group's functions, named <group>_<map> (so3_exp, ...), from the group struct G (liesvf/lie/group_base.hpp):
 // element shapes, argument names and the pose check (rotation or rigid transform) all come from G.
@@ -253,9 +260,9 @@ void bind_group(py::module_& m, py::dict& table) {
   };
   unary_map("exp", tn, InOut<T, P>{}, Finite{}, [](const auto& x) { return G::exp(x); }, t_doc + " -> " + p_doc);
   unary_map("log", pn, InOut<P, T>{}, PoseCheck{}, [](const auto& x) { return G::log(x); }, p_doc + " -> " + t_doc);
-  unary_map("hat", tn, InOut<T, P>{}, Finite{}, [](const auto& x) { return G::hat(x); }, t_doc + " -> [..., n, n]");
+  unary_map("hat", tn, InOut<T, P>{}, Finite{}, [](const auto& x) { return G::hat(x); }, t_doc + " -> " + shape_doc(P::dims()));
   unary_map("vee", "M", InOut<P, T>{}, Finite{}, [](const auto& x) { return G::vee(x); },
-            "M" + dims_str(P::dims()) + " -> " + t_doc + " (antisymmetric part of the rotation block)");
+            "M " + shape_doc(P::dims()) + " -> " + t_doc + " (antisymmetric part of the rotation block)");
   unary_map("adjoint", pn, InOut<P, J>{}, PoseCheck{}, [](const auto& x) { return G::adjoint(x); },
             p_doc + " -> Ad" + j_doc);
   tangent_map("left_jacobian", J{}, [](const auto& x) { return G::left_jacobian(x); }, t_doc + " -> J_l" + j_doc);
@@ -274,14 +281,14 @@ void bind_group(py::module_& m, py::dict& table) {
         return binary<P, P, P>(compose.c_str(), "A", "B", a, b, PoseCheck{}, PoseCheck{},
                                [](const auto& x, const auto& y) { return G::compose(x, y); });
       },
-      py::arg("A"), py::arg("B"), ("A, B" + dims_str(P::dims()) + " -> A B").c_str());
+      py::arg("A"), py::arg("B"), ("A, B " + shape_doc(P::dims()) + " -> A B").c_str());
   m.def(
       act.c_str(),
       [act, pn](const Array& a, const Array& b) {
         return binary<P, X, X>(act.c_str(), pn, "p", a, b, PoseCheck{}, Finite{},
                                [](const auto& x, const auto& y) { return G::act(x, y); });
       },
-      py::arg(pn), py::arg("p"), (p_doc + ", p" + dims_str(X::dims()) + " -> the moved point").c_str());
+      py::arg(pn), py::arg("p"), (p_doc + ", p " + shape_doc(X::dims()) + " -> the moved point").c_str());
   m.def(
       valid.c_str(),
       [valid](const Array& a, double tol) {
@@ -310,18 +317,18 @@ void bind_s2(py::module_& m) {
   };
   // (v, base) / (x, base): the argument order of liesvf.lie.S2, liesvf.lie.torch and s2::exp(v, base).
   bin("s2_exp_at", "v", "base", InOut<V, X>{}, Finite{}, [](const auto& v, const auto& b) { return g::exp(v, b); },
-      "v[..., 2], base[..., 3] -> x[..., 3] = R_b [sin|v| v/|v|; cos|v|]");
+      "v (*, 2), base (*, 3) -> x (*, 3) = R_b [sin|v| v/|v|; cos|v|]");
   bin("s2_log_at", "x", "base", InOut<X, V>{}, Unit{}, [](const auto& x, const auto& b) { return g::log(x, b); },
-      "x[..., 3], base[..., 3] -> v[..., 2], |v| in [0, pi]");
+      "x (*, 3), base (*, 3) -> v (*, 2), |v| in [0, pi]");
   un("s2_tangent_basis", "base", InOut<X, Tr<3, 2>>{}, Unit{}, [](const auto& b) { return g::tangent_basis(b); },
-     "base[..., 3] -> [e1, e2][..., 3, 2] (first two columns of R_b)");
+     "base (*, 3) -> [e1, e2] (*, 3, 2) (first two columns of R_b)");
   un("s2_base_rotation", "base", InOut<X, Tr<3, 3>>{}, Unit{}, [](const auto& b) { return g::base_rotation(b); },
-     "base[..., 3] -> R_b[..., 3, 3]");
+     "base (*, 3) -> R_b (*, 3, 3)");
   un("s2_exp", "v", InOut<V, X>{}, Finite{}, [](const auto& v) { return g::exp(v); },
-     "v[..., 2] -> [sin|v| v/|v|; cos|v|] (at e_z)");
-  un("s2_log", "x", InOut<X, V>{}, Unit{}, [](const auto& x) { return g::log(x); }, "x[..., 3] -> v[..., 2] (at e_z)");
+     "v (*, 2) -> [sin|v| v/|v|; cos|v|] (at e_z)");
+  un("s2_log", "x", InOut<X, V>{}, Unit{}, [](const auto& x) { return g::log(x); }, "x (*, 3) -> v (*, 2) (at e_z)");
   un("s2_exp_derivative", "v", InOut<V, Tr<3, 2>>{}, Finite{}, [](const auto& v) { return g::exp_derivative(v); },
-     "v[..., 2] -> d[sin|v| v/|v|; cos|v|]/dv [..., 3, 2]");
+     "v (*, 2) -> d[sin|v| v/|v|; cos|v|]/dv (*, 3, 2)");
   m.def("s2_is_valid", [](const Array& a, double tol) {
     return validity<X>("s2_is_valid", a, tol, [](const auto& x, double t) { return g::is_valid(x, t); });
   }, py::arg("x"), py::arg("tol") = liesvf::lie::kDefaultTolerance);
