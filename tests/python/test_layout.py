@@ -258,3 +258,25 @@ def test_s2_argument_order_is_the_same_in_numpy_and_torch():
     np.testing.assert_allclose(lt.S2.log(x_t, torch.from_numpy(base)).numpy(), nl.S2.log(x_np, base), atol=1e-12)
     np.testing.assert_allclose(lt.S2.exp(torch.from_numpy(v)).numpy(), nl.S2.exp(v), atol=1e-14)
     np.testing.assert_allclose(lt.S2.log(lt.S2.exp(torch.from_numpy(v))).numpy(), nl.S2.log(nl.S2.exp(v)), atol=1e-12)
+
+
+def test_torch_argument_names_are_numpys_and_the_old_ones_still_work():
+    """lt.so3_exp(xi), lt.se3_log(X), ... : every torch group map takes numpy's argument name (liesvf.lie); the
+    names of before (w, r, h, m) still work, with a DeprecationWarning, and give the same result."""
+    import inspect
+
+    import torch
+
+    import liesvf.lie as nl
+    import liesvf.lie.torch as lt
+
+    for name in ("SO2", "SO3", "SE2", "SE3"):
+        for m in lt._GROUP_MAPS:
+            torch_names = list(inspect.signature(getattr(lt, f"{name.lower()}_{m}")).parameters)
+            assert torch_names == list(inspect.signature(getattr(getattr(nl, name), m)).parameters), (name, m)
+    w = torch.randn(4, 3, dtype=torch.float64)
+    with pytest.warns(DeprecationWarning, match="so3_exp"):
+        old = lt.so3_exp(w=w)
+    torch.testing.assert_close(old, lt.so3_exp(xi=w), rtol=0, atol=0)
+    with pytest.warns(DeprecationWarning, match="se3_log"):
+        lt.se3_log(h=lt.se3_exp(torch.randn(6, dtype=torch.float64)))

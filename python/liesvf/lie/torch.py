@@ -22,7 +22,9 @@ layer, :mod:`liesvf.field.chart` (as in C++); the names are re-exported here laz
 """
 from __future__ import annotations
 
+import functools
 import math
+import warnings
 from fractions import Fraction
 from typing import Callable, Sequence, Tuple
 
@@ -48,6 +50,25 @@ __all__ = [
 
 # ------------------------------------------------------------------------------------------------------------
 # input checks and small helpers
+
+
+def _renamed(**old_to_new: str):
+    """Keeps a renamed keyword working, with a DeprecationWarning: the maps' arguments are named as in numpy
+    (liesvf.lie: xi, X, M) since the one-vocabulary change; torch used w, r, h, m before."""
+
+    def wrap(f):
+        @functools.wraps(f)
+        def accepting_old_names(*args, **kwargs):
+            for old, new in old_to_new.items():
+                if old in kwargs:
+                    warnings.warn(f"{f.__name__}({old}=...) is deprecated: the argument is now {new}",
+                                  DeprecationWarning, stacklevel=2)
+                    kwargs[new] = kwargs.pop(old)
+            return f(*args, **kwargs)
+
+        return accepting_old_names
+
+    return wrap
 
 
 def _tensor(x, name: str) -> Tensor:
@@ -200,30 +221,32 @@ def _theta_over_sin(s2: Tensor, c: Tensor, use: Tensor) -> Tensor:
 # SO(2)
 
 
-def so2_hat(theta: Tensor) -> Tensor:
+@_renamed(theta="xi")
+def so2_hat(xi: Tensor) -> Tensor:
     r"""``hat(theta) = [[0, -theta], [theta, 0]]``.
 
     Arguments:
-        theta: Angles, with shape :math:`(*)`.
+        xi: Angles, with shape :math:`(*)`.
 
     Returns:
         Skew matrices, with shape :math:`(*, 2, 2)`.
     """
-    theta = _tensor(theta, "theta")
+    theta = _tensor(xi, "xi")
     o = torch.zeros_like(theta)
     return torch.stack([o, -theta, theta, o], dim=-1).reshape(theta.shape + (2, 2))
 
 
-def so2_vee(m: Tensor) -> Tensor:
+@_renamed(m="M")
+def so2_vee(M: Tensor) -> Tensor:
     r"""Inverse of :func:`so2_hat`: ``m[..., 1, 0]``.
 
     Arguments:
-        m: Skew matrices, with shape :math:`(*, 2, 2)`.
+        M: Skew matrices, with shape :math:`(*, 2, 2)`.
 
     Returns:
         Angles, with shape :math:`(*)`.
     """
-    m = _check(m, (2, 2), "m")
+    m = _check(M, (2, 2), "M")
     return m[..., 1, 0]
 
 
@@ -241,16 +264,17 @@ def so2_exp(theta: Tensor) -> Tensor:
     return torch.stack([c, -s, s, c], dim=-1).reshape(theta.shape + (2, 2))
 
 
-def so2_log(r: Tensor) -> Tensor:
+@_renamed(r="R")
+def so2_log(R: Tensor) -> Tensor:
     r"""``Log(R) = atan2(R10, R00)`` in :math:`(-\pi, \pi]` (exactly pi gives ``+pi``, also for ``R10 = -0``).
 
     Arguments:
-        r: Rotation matrices, with shape :math:`(*, 2, 2)`.
+        R: Rotation matrices, with shape :math:`(*, 2, 2)`.
 
     Returns:
         Angles, with shape :math:`(*)`.
     """
-    r = _check(r, (2, 2), "R")
+    r = _check(R, (2, 2), "R")
     s, c = r[..., 1, 0], r[..., 0, 0]
     theta = torch.atan2(s, c)
     return torch.where((s == 0) & (c < 0), torch.full_like(theta, math.pi), theta)
@@ -260,29 +284,31 @@ def _ones11(ref: Tensor, batch) -> Tensor:
     return torch.ones(tuple(batch) + (1, 1), dtype=ref.dtype, device=ref.device)
 
 
-def so2_adjoint(r: Tensor) -> Tensor:
+@_renamed(r="X")
+def so2_adjoint(X: Tensor) -> Tensor:
     r"""``Ad(R) = 1`` (SO(2) is abelian).
 
     Arguments:
-        r: Rotation matrices, with shape :math:`(*, 2, 2)`.
+        X: Rotation matrices, with shape :math:`(*, 2, 2)`.
 
     Returns:
         Ones, with shape :math:`(*, 1, 1)`.
     """
-    r = _check(r, (2, 2), "R")
+    r = _check(X, (2, 2), "X")
     return _ones11(r, r.shape[:-2])
 
 
-def so2_left_jacobian(theta: Tensor) -> Tensor:
+@_renamed(theta="xi")
+def so2_left_jacobian(xi: Tensor) -> Tensor:
     r"""``J_l(theta) = 1``.
 
     Arguments:
-        theta: Angles, with shape :math:`(*)`.
+        xi: Angles, with shape :math:`(*)`.
 
     Returns:
         Ones, with shape :math:`(*, 1, 1)`.
     """
-    theta = _tensor(theta, "theta")
+    theta = _tensor(xi, "xi")
     return _ones11(theta, theta.shape)
 
 
@@ -295,31 +321,33 @@ so2_right_jacobian_inv = so2_left_jacobian
 # SO(3)
 
 
-def so3_hat(w: Tensor) -> Tensor:
+@_renamed(w="xi")
+def so3_hat(xi: Tensor) -> Tensor:
     r"""``hat(w) = [w]_x``, so that ``hat(w) u = w x u``.
 
     Arguments:
-        w: Vectors, with shape :math:`(*, 3)`.
+        xi: Vectors, with shape :math:`(*, 3)`.
 
     Returns:
         Skew matrices, with shape :math:`(*, 3, 3)`.
     """
-    w = _check(w, (3,), "w")
+    w = _check(xi, (3,), "xi")
     x, y, z = w.unbind(-1)
     o = torch.zeros_like(x)
     return torch.stack([o, -z, y, z, o, -x, -y, x, o], dim=-1).reshape(w.shape[:-1] + (3, 3))
 
 
-def so3_vee(m: Tensor) -> Tensor:
+@_renamed(m="M")
+def so3_vee(M: Tensor) -> Tensor:
     r"""Inverse of :func:`so3_hat`: ``(m21, m02, m10)``.
 
     Arguments:
-        m: Skew matrices, with shape :math:`(*, 3, 3)`.
+        M: Skew matrices, with shape :math:`(*, 3, 3)`.
 
     Returns:
         Vectors, with shape :math:`(*, 3)`.
     """
-    m = _check(m, (3, 3), "m")
+    m = _check(M, (3, 3), "M")
     return torch.stack([m[..., 2, 1], m[..., 0, 2], m[..., 1, 0]], dim=-1)
 
 
@@ -329,21 +357,23 @@ def _so3_poly(w: Tensor, a: Tensor, b: Tensor) -> Tensor:
     return _eye(3, w) + a[..., None, None] * k + b[..., None, None] * (k @ k)
 
 
-def so3_exp(w: Tensor) -> Tensor:
+@_renamed(w="xi")
+def so3_exp(xi: Tensor) -> Tensor:
     r"""``Exp(w) = I + sin(t)/t [w] + (1 - cos t)/t^2 [w]^2``, ``t = |w|`` (Rodrigues).
 
     Arguments:
-        w: Rotation vectors, with shape :math:`(*, 3)`.
+        xi: Rotation vectors, with shape :math:`(*, 3)`.
 
     Returns:
         Rotation matrices, with shape :math:`(*, 3, 3)`.
     """
-    w = _check(w, (3,), "w")
+    w = _check(xi, (3,), "xi")
     t2 = (w * w).sum(-1)
     return _so3_poly(w, _coeff_sinc(t2), _coeff_b(t2))
 
 
-def so3_log(r: Tensor) -> Tensor:
+@_renamed(r="X")
+def so3_log(X: Tensor) -> Tensor:
     r"""Principal ``Log(R)``: the rotation vector of angle in :math:`[0, \pi]`.
 
     With ``a = vee(R - R^T)/2 = sin(t) n`` and ``c = (tr R - 1)/2 = cos t``: for ``c >= 0`` it is
@@ -352,12 +382,12 @@ def so3_log(r: Tensor) -> Tensor:
     (``a = 0``) the largest-magnitude component of ``n`` is positive (docs/conventions.md).
 
     Arguments:
-        r: Rotation matrices, with shape :math:`(*, 3, 3)`.
+        X: Rotation matrices, with shape :math:`(*, 3, 3)`.
 
     Returns:
         Rotation vectors, with shape :math:`(*, 3)`.
     """
-    r = _check(r, (3, 3), "R")
+    r = _check(X, (3, 3), "X")
     rt = _t(r)
     a = 0.5 * so3_vee(r - rt)
     c = 0.5 * (r.diagonal(dim1=-2, dim2=-1).sum(-1) - 1.0)
@@ -387,68 +417,73 @@ def so3_log(r: Tensor) -> Tensor:
     return torch.where(near_pi[..., None], w_pi, w_reg)
 
 
-def so3_adjoint(r: Tensor) -> Tensor:
+@_renamed(r="X")
+def so3_adjoint(X: Tensor) -> Tensor:
     r"""``Ad(R) = R``.
 
     Arguments:
-        r: Rotation matrices, with shape :math:`(*, 3, 3)`.
+        X: Rotation matrices, with shape :math:`(*, 3, 3)`.
 
     Returns:
         The adjoint matrices, with shape :math:`(*, 3, 3)`.
     """
-    return _check(r, (3, 3), "R").clone()
+    return _check(X, (3, 3), "X").clone()
 
 
-def so3_left_jacobian(w: Tensor) -> Tensor:
+@_renamed(w="xi")
+def so3_left_jacobian(xi: Tensor) -> Tensor:
     r"""``J_l(w) = I + (1 - cos t)/t^2 [w] + (t - sin t)/t^3 [w]^2``.
 
     Arguments:
-        w: Rotation vectors, with shape :math:`(*, 3)`.
+        xi: Rotation vectors, with shape :math:`(*, 3)`.
 
     Returns:
         Jacobians, with shape :math:`(*, 3, 3)`.
     """
-    w = _check(w, (3,), "w")
+    w = _check(xi, (3,), "xi")
     t2 = (w * w).sum(-1)
     return _so3_poly(w, _coeff_b(t2), _coeff_c(t2))
 
 
-def so3_right_jacobian(w: Tensor) -> Tensor:
+@_renamed(w="xi")
+def so3_right_jacobian(xi: Tensor) -> Tensor:
     r"""``J_r(w) = J_l(-w)``.
 
     Arguments:
-        w: Rotation vectors, with shape :math:`(*, 3)`.
+        xi: Rotation vectors, with shape :math:`(*, 3)`.
 
     Returns:
         Jacobians, with shape :math:`(*, 3, 3)`.
     """
-    return so3_left_jacobian(-_check(w, (3,), "w"))
+    return so3_left_jacobian(-_check(xi, (3,), "xi"))
 
 
-def so3_left_jacobian_inv(w: Tensor) -> Tensor:
+@_renamed(w="xi")
+def so3_left_jacobian_inv(xi: Tensor) -> Tensor:
     r"""``J_l(w)^-1 = I - [w]/2 + (1 - (t/2) cot(t/2))/t^2 [w]^2`` (exact; finite through pi).
 
     Arguments:
-        w: Rotation vectors (angle < 2 pi), with shape :math:`(*, 3)`.
+        xi: Rotation vectors (angle < 2 pi), with shape :math:`(*, 3)`.
 
     Returns:
         Inverse Jacobians, with shape :math:`(*, 3, 3)`.
     """
-    w = _check(w, (3,), "w")
+    w = _check(xi, (3,), "xi")
     t2 = (w * w).sum(-1)
     return _so3_poly(w, torch.full_like(t2, -0.5), _coeff_d(t2))
 
 
-def so3_right_jacobian_inv(w: Tensor) -> Tensor:
+@_renamed(w="xi")
+def so3_right_jacobian_inv(xi: Tensor) -> Tensor:
     r"""``J_r(w)^-1 = J_l(-w)^-1``.
 
     Arguments:
-        w: Rotation vectors (angle < 2 pi), with shape :math:`(*, 3)`.
+        xi: Rotation vectors (angle < 2 pi), with shape :math:`(*, 3)`.
 
     Returns:
         Inverse Jacobians, with shape :math:`(*, 3, 3)`.
     """
-    return so3_left_jacobian_inv(-_check(w, (3,), "w"))
+    return so3_left_jacobian_inv(-_check(xi, (3,), "xi"))
 
 
 # ------------------------------------------------------------------------------------------------------------
@@ -470,16 +505,17 @@ def se2_hat(xi: Tensor) -> Tensor:
     return torch.stack([o, -w, vx, w, o, vy, o, o, o], dim=-1).reshape(xi.shape[:-1] + (3, 3))
 
 
-def se2_vee(m: Tensor) -> Tensor:
+@_renamed(m="M")
+def se2_vee(M: Tensor) -> Tensor:
     r"""Inverse of :func:`se2_hat`: ``(m02, m12, m10)``.
 
     Arguments:
-        m: Matrices, with shape :math:`(*, 3, 3)`.
+        M: Matrices, with shape :math:`(*, 3, 3)`.
 
     Returns:
         Twists, with shape :math:`(*, 3)`.
     """
-    m = _check(m, (3, 3), "m")
+    m = _check(M, (3, 3), "M")
     return torch.stack([m[..., 0, 2], m[..., 1, 2], m[..., 1, 0]], dim=-1)
 
 
@@ -513,31 +549,33 @@ def se2_exp(xi: Tensor) -> Tensor:
     return _homogeneous(so2_exp(w), _mv(_se2_v(w), xi[..., :2]))
 
 
-def se2_log(h: Tensor) -> Tensor:
+@_renamed(h="X")
+def se2_log(X: Tensor) -> Tensor:
     r"""Principal ``Log(H) = [V(w)^-1 p, w]``, ``w = atan2(R10, R00)`` in :math:`(-\pi, \pi]`.
 
     Arguments:
-        h: Homogeneous matrices, with shape :math:`(*, 3, 3)`.
+        X: Homogeneous matrices, with shape :math:`(*, 3, 3)`.
 
     Returns:
         Twists ``[v_x, v_y, w]``, with shape :math:`(*, 3)`.
     """
-    h = _check(h, (3, 3), "H")
+    h = _check(X, (3, 3), "X")
     w = so2_log(h[..., :2, :2])
     v = _mv(_se2_v_inv(w), h[..., :2, 2])
     return torch.cat([v, w[..., None]], dim=-1)
 
 
-def se2_adjoint(h: Tensor) -> Tensor:
+@_renamed(h="X")
+def se2_adjoint(X: Tensor) -> Tensor:
     r"""``Ad(H) = [[R, (p_y, -p_x)^T], [0, 1]]``.
 
     Arguments:
-        h: Homogeneous matrices, with shape :math:`(*, 3, 3)`.
+        X: Homogeneous matrices, with shape :math:`(*, 3, 3)`.
 
     Returns:
         Adjoint matrices, with shape :math:`(*, 3, 3)`.
     """
-    h = _check(h, (3, 3), "H")
+    h = _check(X, (3, 3), "X")
     col = torch.stack([h[..., 1, 2], -h[..., 0, 2]], dim=-1)
     return _homogeneous(h[..., :2, :2], col)
 
@@ -620,16 +658,17 @@ def se3_hat(xi: Tensor) -> Tensor:
     return torch.cat([top, torch.zeros_like(top[..., :1, :])], dim=-2)
 
 
-def se3_vee(m: Tensor) -> Tensor:
+@_renamed(m="M")
+def se3_vee(M: Tensor) -> Tensor:
     r"""Inverse of :func:`se3_hat`.
 
     Arguments:
-        m: Matrices, with shape :math:`(*, 4, 4)`.
+        M: Matrices, with shape :math:`(*, 4, 4)`.
 
     Returns:
         Twists ``[v; w]``, with shape :math:`(*, 6)`.
     """
-    m = _check(m, (4, 4), "m")
+    m = _check(M, (4, 4), "M")
     return torch.cat([m[..., :3, 3], so3_vee(m[..., :3, :3])], dim=-1)
 
 
@@ -654,30 +693,32 @@ def se3_exp(xi: Tensor) -> Tensor:
     return _homogeneous(r, _mv(v, xi[..., :3]))
 
 
-def se3_log(h: Tensor) -> Tensor:
+@_renamed(h="X")
+def se3_log(X: Tensor) -> Tensor:
     r"""Principal ``Log(H) = [J_l^SO3(w)^-1 p; w]``, ``w = Log(R)`` (:func:`so3_log`).
 
     Arguments:
-        h: Homogeneous matrices, with shape :math:`(*, 4, 4)`.
+        X: Homogeneous matrices, with shape :math:`(*, 4, 4)`.
 
     Returns:
         Twists ``[v; w]``, with shape :math:`(*, 6)`.
     """
-    h = _check(h, (4, 4), "H")
+    h = _check(X, (4, 4), "X")
     w = so3_log(h[..., :3, :3])
     return torch.cat([_mv(so3_left_jacobian_inv(w), h[..., :3, 3]), w], dim=-1)
 
 
-def se3_adjoint(h: Tensor) -> Tensor:
+@_renamed(h="X")
+def se3_adjoint(X: Tensor) -> Tensor:
     r"""``Ad(H) = [[R, [p]_x R], [0, R]]`` (maps a body twist ``[v; w]`` to the spatial twist).
 
     Arguments:
-        h: Homogeneous matrices, with shape :math:`(*, 4, 4)`.
+        X: Homogeneous matrices, with shape :math:`(*, 4, 4)`.
 
     Returns:
         Adjoint matrices, with shape :math:`(*, 6, 6)`.
     """
-    h = _check(h, (4, 4), "H")
+    h = _check(X, (4, 4), "X")
     r = h[..., :3, :3]
     return _blocks([[r, so3_hat(h[..., :3, 3]) @ r], [torch.zeros_like(r), r]])
 
