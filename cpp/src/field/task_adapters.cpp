@@ -11,18 +11,23 @@
 
 namespace liesvf {
 
-// ---------------------------------------------------------------------------------------------------------------
-// SE(3) adapter
-
 namespace {
-const VectorField& require_se3(const VectorField& f) {
-  if (f.group() != Group::SE3)
-    throw ModelError(std::string("task-space field: needs an SE3 field, got ") + group_name(f.group()));
+/// f, or ModelError naming the adapter and the group it needs.
+const VectorField& require_group(const VectorField& f, Group g, const char* adapter) {
+  if (f.group() != g)
+    throw ModelError(std::string(adapter) + ": needs an " + group_name(g) + " field, got " + group_name(f.group()));
   return f;
 }
 }  // namespace
 
-SE3FieldAdapter::SE3FieldAdapter(const VectorField& field) : field_(require_se3(field)), ws_(field_), v_(6) {}
+LearnedFieldAdapter::LearnedFieldAdapter(const VectorField& field, Group group, const char* adapter)
+    : field_(require_group(field, group, adapter)), ws_(field_), v_(field_.velocity_dim()) {}
+
+// ---------------------------------------------------------------------------------------------------------------
+// SE(3) adapter
+
+SE3FieldAdapter::SE3FieldAdapter(const VectorField& field)
+    : LearnedFieldAdapter(field, Group::SE3, "SE3FieldAdapter") {}
 
 bool SE3FieldAdapter::twist(const Eigen::Matrix4d& pose, const Eigen::Matrix4d& target, Vector6d& out) noexcept {
   if (!field_.try_velocity(ws_, pose, target, v_)) return false;
@@ -35,15 +40,8 @@ Eigen::Matrix4d SE3FieldAdapter::default_target() const { return field_.target()
 // ---------------------------------------------------------------------------------------------------------------
 // SE(2) adapter
 
-namespace {
-const VectorField& require_se2(const VectorField& f) {
-  if (f.group() != Group::SE2)
-    throw ModelError(std::string("SE2FieldAdapter: needs an SE2 field, got ") + group_name(f.group()));
-  return f;
-}
-}  // namespace
-
-SE2FieldAdapter::SE2FieldAdapter(const VectorField& field) : field_(require_se2(field)), ws_(field_), v_(3) {}
+SE2FieldAdapter::SE2FieldAdapter(const VectorField& field)
+    : LearnedFieldAdapter(field, Group::SE2, "SE2FieldAdapter") {}
 
 bool SE2FieldAdapter::project(const Eigen::Matrix4d& pose, Eigen::Matrix3d& out) noexcept {
   if (!se3::is_valid(pose)) return false;  // finite, rotation block orthonormal with det 1, bottom row 0 0 0 1

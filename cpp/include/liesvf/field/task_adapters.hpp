@@ -9,22 +9,28 @@
 
 namespace liesvf {
 
+/// What both adapters hold: a (shared) copy of the model and one Workspace, so one adapter serves one thread.
+class LearnedFieldAdapter : public TaskSpaceField {
+ public:
+  const VectorField& field() const noexcept { return field_; }
+
+ protected:
+  /// Throws ModelError unless field.group() == group (`adapter` names the adapter in the message).
+  LearnedFieldAdapter(const VectorField& field, Group group, const char* adapter);
+  VectorField field_;
+  VectorField::Workspace ws_;
+  VectorField::Vector v_;
+};
+
 /// SE(3) field as the controller's TaskSpaceField: twist(pose, target) = the field's velocity [p_dot; omega]
-/// towards `target` (which need not be the stored one). Owns a (shared) copy of the model and one Workspace, so
-/// one adapter serves one thread. twist() never throws or allocates; it returns false for a non-rigid or
-/// non-finite pose/target or a non-finite twist.
-class SE3FieldAdapter final : public TaskSpaceField {
+/// towards `target` (which need not be the stored one). twist() never throws or allocates; it returns false for a
+/// non-rigid or non-finite pose/target or a non-finite twist.
+class SE3FieldAdapter final : public LearnedFieldAdapter {
  public:
   /// Throws ModelError unless field.group() == Group::SE3.
   explicit SE3FieldAdapter(const VectorField& field);
   bool twist(const Eigen::Matrix4d& pose, const Eigen::Matrix4d& target, Vector6d& out) noexcept override;
   Eigen::Matrix4d default_target() const override;
-  const VectorField& field() const noexcept { return field_; }
-
- private:
-  VectorField field_;
-  VectorField::Workspace ws_;
-  VectorField::Vector v_;
 };
 
 /// SE(2) field as the controller's TaskSpaceField, for a planar arm moving in the base frame's x-y plane.
@@ -34,21 +40,15 @@ class SE3FieldAdapter final : public TaskSpaceField {
 /// field's velocity [x_dot, y_dot, theta_dot] placed as [x_dot, y_dot, 0; 0, 0, theta_dot] = [p_dot; omega_world].
 /// twist() never throws or allocates; it returns false for a non-finite or non-rigid (4x4) pose/target, a
 /// degenerate heading (the tool's x axis along z), or a non-finite twist.
-class SE2FieldAdapter final : public TaskSpaceField {
+class SE2FieldAdapter final : public LearnedFieldAdapter {
  public:
   /// Throws ModelError unless field.group() == Group::SE2.
   explicit SE2FieldAdapter(const VectorField& field);
   bool twist(const Eigen::Matrix4d& pose, const Eigen::Matrix4d& target, Vector6d& out) noexcept override;
   /// The stored SE(2) target lifted to 4x4 (rotation about z, z = 0).
   Eigen::Matrix4d default_target() const override;
-  const VectorField& field() const noexcept { return field_; }
   /// The projection onto SE(2) used by twist(); false (and `out` untouched) for a pose twist() refuses.
   static bool project(const Eigen::Matrix4d& pose, Eigen::Matrix3d& out) noexcept;
-
- private:
-  VectorField field_;
-  VectorField::Workspace ws_;
-  VectorField::Vector v_;
 };
 
 /// The controller's view of a field: an SE3FieldAdapter for SE(3), an SE2FieldAdapter for SE(2). Throws
