@@ -26,8 +26,8 @@ using liesvf::VectorField;
 
 inline constexpr double kPi = 3.14159265358979323846;
 
-inline int tangent_dim(Group g) { return g == Group::SO2 ? 1 : g == Group::SE3 ? 6 : g == Group::S2 ? 2 : 3; }
-inline int position_dim(Group g) { return g == Group::SE2 ? 2 : g == Group::SE3 ? 3 : 0; }
+inline int tangent_dim(Group g) { return liesvf::group_facts(g).tangent_dim; }  // the library's table
+inline int position_dim(Group g) { return liesvf::group_facts(g).position_dim; }
 
 inline std::string num(double v) {
   std::ostringstream os;

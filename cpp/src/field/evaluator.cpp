@@ -110,21 +110,33 @@ Vector VectorField::chart(const PoseRef& pose, const PoseRef& target) const {
   return z;
 }
 
+namespace {
+// The throwing latent / velocity at a checked frame (the stored target's, or one given), shared by both overloads.
+Vector checked_latent(const FieldModel& m, VectorField::Workspace& ws, const PoseRef& pose, const Frame& f) {
+  throw_if_bad(m, check_pose(m, pose), "pose");
+  Vector y;
+  FieldKernels::latent(m, ws, pose, f, y);
+  return y;
+}
+Vector checked_velocity(const FieldModel& m, VectorField::Workspace& ws, const PoseRef& pose, const Frame& f) {
+  throw_if_bad(m, check_pose(m, pose), "pose");
+  Vector v;
+  FieldKernels::velocity(m, ws, pose, f, v);
+  // Finite input can still overflow (a pose ~1e308 m away): never hand out a silent inf/NaN.
+  if (!v.allFinite()) throw DomainError("field: the velocity at this pose is not finite (pose too far away?)");
+  return v;
+}
+}  // namespace
+
 Vector VectorField::latent(Workspace& ws, const PoseRef& pose) const {
   check_workspace(ws);
-  throw_if_bad(*m_, check_pose(*m_, pose), "pose");
-  Vector y;
-  FieldKernels::latent(*m_, ws, pose, m_->frame, y);
-  return y;
+  return checked_latent(*m_, ws, pose, m_->frame);
 }
 
 Vector VectorField::latent(Workspace& ws, const PoseRef& pose, const PoseRef& target) const {
   check_workspace(ws);
   const Frame f = checked_frame(*m_, target);
-  throw_if_bad(*m_, check_pose(*m_, pose), "pose");
-  Vector y;
-  FieldKernels::latent(*m_, ws, pose, f, y);
-  return y;
+  return checked_latent(*m_, ws, pose, f);
 }
 
 double VectorField::potential(Workspace& ws, const PoseRef& pose) const { return 0.5 * latent(ws, pose).squaredNorm(); }
@@ -135,23 +147,13 @@ double VectorField::potential(Workspace& ws, const PoseRef& pose, const PoseRef&
 
 Vector VectorField::velocity(Workspace& ws, const PoseRef& pose) const {
   check_workspace(ws);
-  throw_if_bad(*m_, check_pose(*m_, pose), "pose");
-  Vector v;
-  FieldKernels::velocity(*m_, ws, pose, m_->frame, v);
-  // Finite input can still overflow (a pose ~1e308 m away): never hand out a silent inf/NaN.
-  if (!v.allFinite()) throw DomainError("field: the velocity at this pose is not finite (pose too far away?)");
-  return v;
+  return checked_velocity(*m_, ws, pose, m_->frame);
 }
 
 Vector VectorField::velocity(Workspace& ws, const PoseRef& pose, const PoseRef& target) const {
   check_workspace(ws);
   const Frame f = checked_frame(*m_, target);
-  throw_if_bad(*m_, check_pose(*m_, pose), "pose");
-  Vector v;
-  FieldKernels::velocity(*m_, ws, pose, f, v);
-  // Finite input can still overflow (a pose ~1e308 m away): never hand out a silent inf/NaN.
-  if (!v.allFinite()) throw DomainError("field: the velocity at this pose is not finite (pose too far away?)");
-  return v;
+  return checked_velocity(*m_, ws, pose, f);
 }
 
 Matrix VectorField::flow_jacobian(Workspace& ws, const PoseRef& pose) const {

@@ -29,17 +29,12 @@ using liesvf_test::g_allocations;
 using liesvf_test::g_counting;
 using liesvf::DomainError;
 using liesvf::Group;
+using liesvf::kGroups;  // every group, in the order of the enum
 using liesvf::ShapeError;
 using liesvf::VectorField;
 using Vector = VectorField::Vector;
 using Matrix = VectorField::Matrix;
 using namespace liesvf_test;  // field_test_helpers.hpp
-
-namespace {
-
-const Group kGroups[] = {Group::SO2, Group::SO3, Group::SE2, Group::SE3, Group::S2};
-
-}  // namespace
 
 TEST(VectorField, FlowFixesTheOriginAndTheTarget) {
   for (Group g : kGroups) {

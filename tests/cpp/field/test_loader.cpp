@@ -17,16 +17,11 @@
 
 using liesvf::FormatError;
 using liesvf::Group;
+using liesvf::kGroups;  // every group, in the order of the enum
 using liesvf::ModelError;
 using liesvf::VectorField;
 using Vector = VectorField::Vector;
 using namespace liesvf_test;  // field_test_helpers.hpp
-
-namespace {
-
-const Group kGroups[] = {Group::SO2, Group::SO3, Group::SE2, Group::SE3, Group::S2};
-
-}  // namespace
 
 TEST(VectorField, LoadsEveryGroup) {
   for (Group g : kGroups) {

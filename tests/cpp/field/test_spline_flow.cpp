@@ -26,6 +26,7 @@
 using liesvf::ConditioningBounds;
 using liesvf::FlowType;
 using liesvf::Group;
+using liesvf::kGroups;  // every group, in the order of the enum
 using liesvf::ModelError;
 using liesvf::ShapeError;
 using liesvf::VectorField;
@@ -35,7 +36,6 @@ using namespace liesvf_test;  // field_test_helpers.hpp
 
 namespace {
 
-const Group kGroups[] = {Group::SO2, Group::SO3, Group::SE2, Group::SE3, Group::S2};
 constexpr double kInf = std::numeric_limits<double>::infinity();
 
 struct SplineSpec {
