@@ -464,7 +464,7 @@ TEST(SplineFlow, TargetIsExactlyTheEquilibrium) {
   for (Group g : kGroups) {
     SCOPED_TRACE(liesvf::group_name(g));
     SplineSpec spec;
-    spec.target = identity_target(g);  // chart(target) is exactly 0 (for a general goal only to rounding)
+    spec.target = identity_target(g);
     const VectorField f = spline_field(g, 17, spec);
     VectorField::Workspace ws(f);
     const Vector f0 = f.flow(ws, Vector::Zero(f.dim()));
@@ -474,9 +474,12 @@ TEST(SplineFlow, TargetIsExactlyTheEquilibrium) {
     EXPECT_EQ(max_abs(f.velocity(ws, f.target())), 0.0);
     EXPECT_EQ(f.potential(ws, f.target()), 0.0);
     EXPECT_EQ(max_abs(f.chart_velocity(ws, Vector::Zero(f.dim()))), 0.0);
-    const VectorField moved = spline_field(g, 17);  // a random goal
-    EXPECT_LT(max_abs(moved.latent(ws, moved.target())), 1e-14);
-    EXPECT_LT(max_abs(moved.velocity(ws, moved.target())), 1e-14);
+    // a random goal too: its chart is exactly 0 (R^T R is exactly symmetric, so the rotation logs are 0; the S2
+    // log at its base is 0 by definition, where R_b^T b would be e_z only to rounding)
+    const VectorField moved = spline_field(g, 17);
+    ASSERT_EQ(max_abs(moved.chart(moved.target())), 0.0);
+    EXPECT_EQ(max_abs(moved.latent(ws, moved.target())), 0.0);
+    EXPECT_EQ(max_abs(moved.velocity(ws, moved.target())), 0.0);
     // latent(x) = D (F(u) - F(0))
     std::mt19937 gen(3);
     const Eigen::MatrixXd x = random_pose_of(f, gen, 0.9);

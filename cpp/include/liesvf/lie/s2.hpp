@@ -91,10 +91,12 @@ inline Vec3<typename DV::Scalar> exp(const Eigen::MatrixBase<DV>& v, const Eigen
   return base_rotation(base) * exp(v);
 }
 
-/// log at a base point: log(R_b^T x).
+/// log at a base point: log(R_b^T x); exactly 0 at x = b (R_b^T b is e_z only to rounding, and a stable field's
+/// target must be its exact equilibrium).
 template <class DX, class DB>
 inline Vec2<typename DX::Scalar> log(const Eigen::MatrixBase<DX>& x, const Eigen::MatrixBase<DB>& base) noexcept {
   using S = typename DX::Scalar;
+  if (x == base) return Vec2<S>::Zero();
   return log(Vec3<S>(base_rotation(base).transpose() * x));
 }
 
