@@ -209,6 +209,7 @@ void read_spline_weights(FieldModel& m, const SafeTensors& st) {
       layer.W.push_back(spectrally_normalised_weight(st, spline_tensor(l, k, "weight"), out, in));
       layer.b.push_back(vector_tensor(st, spline_tensor(l, k, "bias"), out));
     }
+    layer.transpose_weights();
   }
 }
 

@@ -142,6 +142,41 @@ __attribute__((target("avx512f"))) void gemm_avx512(int cols, const double* W, I
   }
 }
 
+// y = W x, W column-major [M x K] unpacked (leading dimension M), for small M and K (the spline flow's
+// conditioners): 16 rows at a time in 4 independent FMA chains (the one-column GEMM has 2, and waits on their
+// latency), a masked tail. Row i is the k-ordered FMA chain 0 + W(i, 0) x(0) + ..., as in the GEMM kernel.
+template <int NP>
+__attribute__((target("avx2,fma"))) inline void gemv_rows_avx2(const double* W, Idx M, Idx K, const double* x,
+                                                              double* y, int last) noexcept {
+  // NP packets of 4 rows from W's first row; the last packet has `last` (1..4) valid rows
+  const __m256i mask = _mm256_setr_epi64x(-1, last > 1 ? -1 : 0, last > 2 ? -1 : 0, last > 3 ? -1 : 0);
+  __m256d acc[NP];
+  for (int p = 0; p < NP; ++p) acc[p] = _mm256_setzero_pd();
+  for (Idx k = 0; k < K; ++k) {
+    const double* w = W + k * M;
+    const __m256d xk = _mm256_broadcast_sd(x + k);
+    for (int p = 0; p < NP - 1; ++p) acc[p] = _mm256_fmadd_pd(_mm256_loadu_pd(w + 4 * p), xk, acc[p]);
+    acc[NP - 1] = _mm256_fmadd_pd(_mm256_maskload_pd(w + 4 * (NP - 1), mask), xk, acc[NP - 1]);
+  }
+  for (int p = 0; p < NP - 1; ++p) _mm256_storeu_pd(y + 4 * p, acc[p]);
+  _mm256_maskstore_pd(y + 4 * (NP - 1), mask, acc[NP - 1]);
+}
+
+__attribute__((target("avx2,fma"))) void gemv_avx2(const double* W, Idx M, Idx K, const double* x,
+                                                   double* y) noexcept {
+  Idx i = 0;
+  for (; i + 16 <= M; i += 16) gemv_rows_avx2<4>(W + i, M, K, x, y + i, 4);
+  const Idx rest = M - i;
+  if (rest <= 0) return;
+  const int last = static_cast<int>(rest - 4 * ((rest - 1) / 4));
+  switch ((rest + 3) / 4) {
+    case 1: return gemv_rows_avx2<1>(W + i, M, K, x, y + i, last);
+    case 2: return gemv_rows_avx2<2>(W + i, M, K, x, y + i, last);
+    case 3: return gemv_rows_avx2<3>(W + i, M, K, x, y + i, last);
+    default: return gemv_rows_avx2<4>(W + i, M, K, x, y + i, last);
+  }
+}
+
 // tanh(a + b), 8 lanes: tanh(t) = E / (E + 2), E = expm1(2 t), t = |a + b| clamped to 20 (tanh(20) rounds to
 // 1), sign restored by copysign (tanh(-0) = -0), NaN propagated. expm1(y), y in [0, 40]: y = k ln2 + r,
 // |r| <= ln2 / 2 (Cody-Waite with FMA), expm1(r) = r + r^2 q(r) with q the Taylor polynomial to r^13 (truncation
@@ -184,22 +219,61 @@ __attribute__((target("avx512f"))) void tanh_bias_avx512(double* a, const double
   }
 }
 
+// tanh8's operations on 4 lanes (AVX2 + FMA), in the same order: every IEEE operation is the same and 2^k is
+// built exactly from the exponent bits (k is an integer in [0, 58]), so it gives tanh8's bits lane for lane.
+__attribute__((target("avx2,fma"))) inline __m256d tanh4(__m256d x) noexcept {
+  const __m256d sign_mask = _mm256_set1_pd(-0.0);
+  const __m256d t = _mm256_min_pd(_mm256_andnot_pd(sign_mask, x), _mm256_set1_pd(20.0));
+  const __m256d y = _mm256_add_pd(t, t);
+  const __m256d k = _mm256_round_pd(_mm256_mul_pd(y, _mm256_set1_pd(1.4426950408889634)),
+                                    _MM_FROUND_TO_NEAREST_INT | _MM_FROUND_NO_EXC);
+  __m256d r = _mm256_fnmadd_pd(k, _mm256_set1_pd(0.6931471805599453), y);
+  r = _mm256_fnmadd_pd(k, _mm256_set1_pd(2.3190468138462996e-17), r);
+  static constexpr double c[12] = {1.0 / 6227020800.0, 1.0 / 479001600.0, 1.0 / 39916800.0, 1.0 / 3628800.0,
+                                   1.0 / 362880.0,     1.0 / 40320.0,     1.0 / 5040.0,     1.0 / 720.0,
+                                   1.0 / 120.0,        1.0 / 24.0,        1.0 / 6.0,        0.5};
+  __m256d q = _mm256_set1_pd(c[0]);
+  for (int i = 1; i < 12; ++i) q = _mm256_fmadd_pd(q, r, _mm256_set1_pd(c[i]));
+  const __m256d em = _mm256_fmadd_pd(_mm256_mul_pd(r, r), q, r);  // expm1(r)
+  // 2^k: k + (2^52 + 1023) holds 1023 + k in its low mantissa bits; shifted into the exponent field
+  const __m256d two_k = _mm256_castsi256_pd(
+      _mm256_slli_epi64(_mm256_castpd_si256(_mm256_add_pd(k, _mm256_set1_pd(4503599627371519.0))), 52));
+  const __m256d one = _mm256_set1_pd(1.0);
+  const __m256d E = _mm256_add_pd(_mm256_mul_pd(em, two_k), _mm256_sub_pd(two_k, one));
+  const __m256d th = _mm256_div_pd(E, _mm256_add_pd(E, _mm256_set1_pd(2.0)));
+  const __m256d res = _mm256_or_pd(th, _mm256_and_pd(x, sign_mask));
+  return _mm256_blendv_pd(res, x, _mm256_cmp_pd(x, x, _CMP_UNORD_Q));
+}
+
+__attribute__((target("avx2,fma"))) void tanh_bias_avx2(double* a, const double* b, Idx n) noexcept {
+  Idx i = 0;
+  for (; i + 4 <= n; i += 4)
+    _mm256_storeu_pd(a + i, tanh4(_mm256_add_pd(_mm256_loadu_pd(a + i), _mm256_loadu_pd(b + i))));
+  if (i < n) {
+    const Idx m = n - i;
+    const __m256i mask = _mm256_setr_epi64x(-1, m > 1 ? -1 : 0, m > 2 ? -1 : 0, 0);
+    const __m256d v = _mm256_add_pd(_mm256_maskload_pd(a + i, mask), _mm256_maskload_pd(b + i, mask));
+    _mm256_maskstore_pd(a + i, mask, tanh4(v));
+  }
+}
+
 struct Choice {
   GemmKernel kernel;
   const char* name;
   TanhKernel tanh;
   int panel;  // rows per packed panel
+  GemvKernel gemv;
 };
 
 Choice choose() noexcept {
   const char* env = std::getenv("LIESVF_GEMM");  // "portable", "avx2" (skip AVX-512), unset: the best
   const bool portable = env && std::strcmp(env, "portable") == 0;
   const bool no512 = env && std::strcmp(env, "avx2") == 0;
-  if (portable) return {nullptr, "portable", nullptr, 1};
+  if (portable) return {nullptr, "portable", nullptr, 1, nullptr};
   __builtin_cpu_init();
-  if (!no512 && __builtin_cpu_supports("avx512f")) return {gemm_avx512, "avx512f", tanh_bias_avx512, 16};
-  if (__builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma")) return {gemm_avx2, "avx2+fma", nullptr, 8};
-  return {nullptr, "portable", nullptr, 1};
+  if (!no512 && __builtin_cpu_supports("avx512f")) return {gemm_avx512, "avx512f", tanh_bias_avx512, 16, gemv_avx2};
+  if (__builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma")) return {gemm_avx2, "avx2+fma", tanh_bias_avx2, 8, gemv_avx2};
+  return {nullptr, "portable", nullptr, 1, nullptr};
 }
 
 const Choice& choice() noexcept {
@@ -211,6 +285,14 @@ const Choice& choice() noexcept {
 
 GemmKernel simd_gemm() noexcept { return choice().kernel; }
 TanhKernel simd_tanh() noexcept { return choice().tanh; }
+GemvKernel simd_gemv() noexcept { return choice().gemv; }
+TanhKernel simd_tanh_of(const char* isa) noexcept {
+  __builtin_cpu_init();
+  if (std::strcmp(isa, "avx512f") == 0 && __builtin_cpu_supports("avx512f")) return tanh_bias_avx512;
+  if (std::strcmp(isa, "avx2+fma") == 0 && __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma"))
+    return tanh_bias_avx2;
+  return nullptr;
+}
 
 std::vector<double> pack_weights(const double* W, std::ptrdiff_t M, std::ptrdiff_t K) {
   const std::ptrdiff_t R = choice().panel, panels = (M + R - 1) / R;
@@ -225,6 +307,8 @@ const char* simd_gemm_name() noexcept { return choice().name; }
 
 GemmKernel simd_gemm() noexcept { return nullptr; }
 TanhKernel simd_tanh() noexcept { return nullptr; }
+GemvKernel simd_gemv() noexcept { return nullptr; }
+TanhKernel simd_tanh_of(const char*) noexcept { return nullptr; }
 std::vector<double> pack_weights(const double*, std::ptrdiff_t, std::ptrdiff_t) { return {}; }
 const char* simd_gemm_name() noexcept { return "portable"; }
 

@@ -26,10 +26,22 @@ std::vector<double> pack_weights(const double* W, std::ptrdiff_t M, std::ptrdiff
 /// The kernel for this CPU, chosen once per process, or nullptr (no AVX2 + FMA, a non-x86 build, or the
 /// environment variable LIESVF_GEMM=portable): the caller then uses its portable path.
 GemmKernel simd_gemm() noexcept;
+/// y = W x for a small W, column-major [M x K] as stored (leading dimension M, not packed): the spline flow's
+/// conditioner products. Row i is the k-ordered chain of fused multiply-adds, as in GemmKernel. Allocation-free.
+using GemvKernel = void (*)(const double* W, std::ptrdiff_t M, std::ptrdiff_t K, const double* x, double* y) noexcept;
+/// The AVX2 + FMA GEMV (also on AVX-512 CPUs: for these sizes 4-wide packets are enough), or nullptr (no AVX2 +
+/// FMA, a non-x86 build, or LIESVF_GEMM=portable). Chosen with simd_gemm, once.
+GemvKernel simd_gemv() noexcept;
+
 /// a[i] = tanh(a[i] + b[i]), i < n, to a few ulp (not correctly rounded: std::tanh gives other last bits).
 using TanhKernel = void (*)(double* a, const double* b, std::ptrdiff_t n) noexcept;
-/// The vectorised tanh for this CPU (AVX-512F), or nullptr (use std::tanh). Chosen with simd_gemm, once.
+/// The vectorised tanh for this CPU (AVX-512F, else AVX2 + FMA: the same bits), or nullptr (use std::tanh). Chosen
+/// with simd_gemm, once.
 TanhKernel simd_tanh() noexcept;
+
+/// The tanh kernel of one instruction set ("avx512f" or "avx2+fma") where this CPU has it, else nullptr: for the
+/// tests, which check each kernel the machine can run (and that the two agree bit for bit).
+TanhKernel simd_tanh_of(const char* isa) noexcept;
 
 /// "avx512f", "avx2+fma" or "portable".
 const char* simd_gemm_name() noexcept;

@@ -2,6 +2,8 @@
 // is python/liesvf/spline.py's, in its operation order where that costs nothing, so that the two agree to rounding.
 #include "spline_flow.hpp"
 
+#include "simd_kernels.hpp"
+
 #include <algorithm>
 #include <cmath>
 #include <limits>
@@ -11,6 +13,8 @@ namespace liesvf::detail {
 using Vector = SplineKernels::Vector;
 using Matrix = SplineKernels::Matrix;
 using Workspace = SplineKernels::Workspace;
+using TanhKernel = detail::TanhKernel;
+using GemvKernel = detail::GemvKernel;
 
 namespace {
 
@@ -25,6 +29,7 @@ enum Column : int {
   kKnot,       // knot values y_k [K+1]
   kGradE,      // a = dS/de [K-1]
   kCotangent,  // E beta a (1 - tanh^2 N): the conditioner's output cotangent [K-1]
+  kNegZero,    // -0.0 [K-1]: the zero bias of the vectorised tanh on the output layer (x + -0 = x exactly)
   kColumns
 };
 
@@ -88,6 +93,18 @@ Fibre fibre(const SplineFlow& flow, const Vector& u, int i) noexcept {
   return fb;
 }
 
+// y = W_k x (transposed: W_k^T x) by the run-time dispatched GEMV where the CPU has one (the default build's Eigen
+// is SSE2 only: these products were 40 % of a layer), else Eigen. x and y must not overlap.
+void product(const SplineLayer& layer, std::size_t k, bool transposed, const double* x, double* y) noexcept {
+  static const GemvKernel simd_gemv = detail::simd_gemv();
+  const Eigen::MatrixXd& W = transposed ? layer.Wt[k] : layer.W[k];
+  if (simd_gemv) {
+    simd_gemv(W.data(), W.rows(), W.cols(), x, y);
+  } else {
+    Eigen::Map<Eigen::VectorXd>(y, W.rows()).noalias() = W * Eigen::Map<const Eigen::VectorXd>(x, W.cols());
+  }
+}
+
 // tanh(N(c)) into bins(:, kTanhN), c = (u_j)_{j != i}; the hidden activations stay in cond_act for
 // conditioner_vjp (spline.py _conditioner).
 void conditioner(const SplineFlow& flow, const SplineLayer& layer, Scratch& scratch, const Vector& u) noexcept {
@@ -99,22 +116,25 @@ void conditioner(const SplineFlow& flow, const SplineLayer& layer, Scratch& scra
   Vector c(flow.d - 1);
   for (int j = 0, k = 0; j < flow.d; ++j)
     if (j != layer.coordinate) c(k++) = u(j);
+  // the tanh's are most of a layer's cost: the evaluator's vectorised tanh where the CPU has one (a few ulp)
+  static const TanhKernel simd_tanh = detail::simd_tanh();
   const std::size_t H = flow.hidden.size();
   for (std::size_t k = 0; k < H; ++k) {
     Eigen::VectorXd& a = scratch.cond_act[k];
-    if (k == 0) {
-      a.noalias() = layer.W[0] * c;
+    product(layer, k, false, k == 0 ? c.data() : scratch.cond_act[k - 1].data(), a.data());
+    if (simd_tanh) {
+      simd_tanh(a.data(), layer.b[k].data(), a.size());
     } else {
-      a.noalias() = layer.W[k] * scratch.cond_act[k - 1];
+      a.array() = (a + layer.b[k]).array().tanh();
     }
-    a.array() = (a + layer.b[k]).array().tanh();
   }
-  if (H == 0) {
-    th.noalias() = layer.W[0] * c;
+  product(layer, H, false, H == 0 ? c.data() : scratch.cond_act[H - 1].data(), th.data());
+  if (simd_tanh) {
+    th = flow.lipschitz * (th + layer.b[H]);
+    simd_tanh(th.data(), scratch.bins.col(kNegZero).data(), th.size());
   } else {
-    th.noalias() = layer.W[H] * scratch.cond_act[H - 1];
+    th.array() = (flow.lipschitz * (th + layer.b[H])).array().tanh();
   }
-  th.array() = (flow.lipschitz * (th + layer.b[H])).array().tanh();
 }
 
 // g = v^T dN/dc into cond_grad (d - 1 entries) for v = bins(:, kCotangent), in reverse mode through the tanh
@@ -123,13 +143,12 @@ void conditioner_vjp(const SplineFlow& flow, const SplineLayer& layer, Scratch& 
   const auto v = scratch.bins.col(kCotangent).head(flow.bins - 1);
   Eigen::VectorXd& g = scratch.cond_grad;
   const std::size_t H = flow.hidden.size();
-  auto g_out = g.head(layer.W[H].cols());
-  g_out.noalias() = layer.W[H].transpose() * v;
-  g_out *= flow.lipschitz;
+  product(layer, H, true, v.data(), g.data());
+  g.head(layer.W[H].cols()) *= flow.lipschitz;
   for (std::size_t k = H; k-- > 0;) {
     Eigen::VectorXd& a = scratch.cond_act[k];
     a.array() = g.head(a.size()).array() * (1.0 - a.array() * a.array());
-    g.head(layer.W[k].cols()).noalias() = layer.W[k].transpose() * a;
+    product(layer, k, true, a.data(), g.data());
   }
 }
 
@@ -241,6 +260,11 @@ double sigma_max_2x2(double shear, double slope) noexcept {  // of [[1, 0], [she
 
 }  // namespace
 
+void SplineLayer::transpose_weights() {
+  Wt.clear();
+  for (const Eigen::MatrixXd& w : W) Wt.emplace_back(w.transpose());
+}
+
 ConditioningBounds spline_certificate(int d, int np, int layers, double log_slope, double lipschitz) noexcept {
   const double E = log_slope, Lc = lipschitz;
   const double s_max = std::exp(2.0 * E), s_min = 1.0 / s_max;
@@ -273,6 +297,7 @@ void SplineKernels::size_workspace(const SplineFlow& flow, Workspace& ws) {
   }
   ws.cond_grad_.setZero(widest);
   ws.bins_.setZero(flow.bins + 1, kColumns);
+  ws.bins_.col(kNegZero).setConstant(-0.0);
 }
 
 bool SplineKernels::fits(const SplineFlow& flow, const Workspace& ws) noexcept {

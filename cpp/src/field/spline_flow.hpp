@@ -17,6 +17,10 @@ struct SplineLayer {
   int coordinate = 0;
   std::vector<Eigen::MatrixXd> W;  // flow.l.cond.k.weight [out x in], k = 0..H (empty for d = 1)
   std::vector<Eigen::VectorXd> b;  // flow.l.cond.k.bias [out], k = 0..H (d = 1: b[0] only, [bins - 1])
+  std::vector<Eigen::MatrixXd> Wt;  // W[k]^T, stored: the conditioner's reverse pass multiplies by it
+
+  /// Fills Wt from W (the loader calls it once W is final).
+  void transpose_weights();
 };
 
 /// The flow's immutable data (part of the field's model).

@@ -57,15 +57,45 @@ TEST(MlpKernels, GemmMatchesALongDoubleReferenceForEveryShapeAndColumnCount) {
   }
 }
 
+// The spline flow's GEMV: against a long-double reference for every row count (full 16-row blocks, every tail),
+// nothing written past y, and the same bits as the one-column GEMM (the same per-row FMA chain).
+TEST(MlpKernels, GemvMatchesALongDoubleReferenceAndTheOneColumnGemm) {
+  const liesvf::detail::GemvKernel gemv = liesvf::detail::simd_gemv();
+  if (!gemv) GTEST_SKIP() << "no SIMD GEMV on this CPU (" << liesvf::detail::simd_gemm_name() << ")";
+  const GemmKernel gemm = simd_gemm();
+  std::mt19937_64 rng(9);
+  std::normal_distribution<double> N(0.0, 1.0);
+  for (std::ptrdiff_t M = 1; M <= 40; ++M) {
+    for (std::ptrdiff_t K : {1, 2, 5, 15, 32}) {
+      std::vector<double> W(M * K), x(K), y(M + 5, -7.0), y1(M, -7.0);
+      for (double& w : W) w = N(rng);
+      for (double& v : x) v = N(rng);
+      gemv(W.data(), M, K, x.data(), y.data());
+      for (std::ptrdiff_t i = M; i < M + 5; ++i) EXPECT_EQ(y[i], -7.0) << "wrote past y: M " << M << " K " << K;
+      for (std::ptrdiff_t i = 0; i < M; ++i) {
+        long double ref = 0, mag = 0;
+        for (std::ptrdiff_t k = 0; k < K; ++k) {
+          ref += static_cast<long double>(W[k * M + i]) * x[k];
+          mag += std::fabs(static_cast<long double>(W[k * M + i]) * x[k]);
+        }
+        ASSERT_LE(std::fabs(static_cast<double>(y[i] - ref)), 4 * K * 1.2e-16 * static_cast<double>(mag))
+            << "M " << M << " K " << K << " row " << i;
+      }
+      if (!gemm) continue;
+      const std::vector<double> Wp = liesvf::detail::pack_weights(W.data(), M, K);
+      gemm(1, Wp.data(), M, K, x.data(), K, y1.data(), M, false);
+      EXPECT_EQ(std::memcmp(y.data(), y1.data(), M * sizeof(double)), 0) << "M " << M << " K " << K;
+    }
+  }
+}
+
 double ulp_error(double got, double want) {
   if (got == want) return 0;
   const double ulp = std::nextafter(std::fabs(want), std::numeric_limits<double>::infinity()) - std::fabs(want);
   return std::fabs(got - want) / ulp;
 }
 
-TEST(MlpKernels, VectorisedTanhIsWithinFourUlpOfStdTanhAndExactAtTheSpecialValues) {
-  const TanhKernel th = simd_tanh();
-  if (!th) GTEST_SKIP() << "no vectorised tanh on this CPU (" << liesvf::detail::simd_gemm_name() << ")";
+void expect_tanh_within_four_ulp(const TanhKernel th) {
   std::mt19937_64 rng(11);
   std::uniform_real_distribution<double> expo(-30.0, 1.5), unit(0.0, 1.0);
   const std::size_t n = 1 << 20;
@@ -107,6 +137,35 @@ TEST(MlpKernels, VectorisedTanhIsWithinFourUlpOfStdTanhAndExactAtTheSpecialValue
     th(p.data(), z.data(), len);
     for (std::ptrdiff_t i = 0; i < len; ++i) EXPECT_LE(ulp_error(p[i], std::tanh(q[i])), 4.0);
   }
+}
+
+TEST(MlpKernels, VectorisedTanhIsWithinFourUlpOfStdTanhAndExactAtTheSpecialValues) {
+  int tested = 0;
+  for (const char* isa : {"avx512f", "avx2+fma"}) {
+    const TanhKernel th = liesvf::detail::simd_tanh_of(isa);
+    if (!th) continue;
+    SCOPED_TRACE(isa);
+    expect_tanh_within_four_ulp(th);
+    ++tested;
+  }
+  if (tested == 0) GTEST_SKIP() << "no vectorised tanh on this CPU (" << liesvf::detail::simd_gemm_name() << ")";
+  EXPECT_NE(simd_tanh(), nullptr) << "a kernel runs here, but the dispatch chose none";
+}
+
+// The AVX2 kernel repeats the AVX-512 one's operations: on a CPU with both they agree bit for bit, so a field's
+// values do not depend on which of the two a machine picks.
+TEST(MlpKernels, Avx2AndAvx512TanhGiveTheSameBits) {
+  const TanhKernel a512 = liesvf::detail::simd_tanh_of("avx512f"), a2 = liesvf::detail::simd_tanh_of("avx2+fma");
+  if (!a512 || !a2) GTEST_SKIP() << "this CPU lacks AVX-512F or AVX2";
+  std::mt19937_64 rng(5);
+  std::uniform_real_distribution<double> unit(-25.0, 25.0);
+  const std::ptrdiff_t n = 1 << 16;
+  std::vector<double> x(n), y, zero(n, 0.0);
+  for (double& v : x) v = unit(rng) * std::pow(10.0, -10.0 * std::fabs(unit(rng)) / 25.0);
+  y = x;
+  a512(x.data(), zero.data(), n);
+  a2(y.data(), zero.data(), n);
+  EXPECT_EQ(std::memcmp(x.data(), y.data(), n * sizeof(double)), 0);
 }
 
 }  // namespace
