@@ -58,7 +58,7 @@ import json
 import math
 import os
 import time
-from typing import Any, Dict, List, Optional, Sequence
+from typing import Any, Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 import torch
@@ -273,25 +273,35 @@ def rollout(model, x0: np.ndarray, dt, steps: int, keep_every: int = 0):
 
 
 def stability_audit(model, x0: np.ndarray, dt: float, horizon: float, tol: float,
-                    target: Sequence[float] = TARGET):
+                    target: Sequence[float] = TARGET, paths: Optional[Tuple[int, int, int]] = None):
     """Integrate from every start until it comes within ``tol`` of the target or ``horizon`` seconds pass:
     (the time it first got within ``tol``, inf if never ``[B]``; the distance where it stopped ``[B]``).
 
     A start that reached the target is no longer integrated (the metric is "reaches within the horizon").
+    ``paths = (n, steps, every)`` also returns the first ``n`` starts' paths ``[S, n, 3]`` over the first
+    ``steps`` steps, every ``every``-th state and the start (a start that arrived stays where it arrived): the
+    figures' rollouts, without integrating them a second time.
     """
     x = torch.as_tensor(np.asarray(x0, dtype=np.float64), dtype=model.dtype).clone()
     t = np.asarray(target, dtype=np.float64)
     reach = np.full(len(x), np.inf)
     reach[geodesic(x.numpy(), t) < tol] = 0.0
     active = np.flatnonzero(~np.isfinite(reach))
-    for k in range(int(round(horizon / dt))):
-        if len(active) == 0:
+    n_kept, kept_steps, every = paths if paths else (0, 0, 1)
+    kept = [x[:n_kept].numpy().copy()] if paths else None
+    for k in range(max(int(round(horizon / dt)), kept_steps)):
+        if len(active):
+            xa = advance(model, x[active], dt)
+            x[active] = xa
+            done = geodesic(xa.numpy(), t) < tol
+            reach[active[done]] = (k + 1) * dt
+            active = active[~done]
+        if paths and k < kept_steps and (k + 1) % every == 0:
+            kept.append(x[:n_kept].numpy().copy())
+        if len(active) == 0 and (not paths or k + 1 >= kept_steps):
             break
-        xa = advance(model, x[active], dt)
-        x[active] = xa
-        done = geodesic(xa.numpy(), t) < tol
-        reach[active[done]] = (k + 1) * dt
-        active = active[~done]
+    if paths:
+        return reach, geodesic(x.numpy(), t), np.stack(kept)
     return reach, geodesic(x.numpy(), t)
 
 
@@ -360,7 +370,11 @@ def _run_job(shape, model, seed, settings, out, plot):
     repro_final = float(np.mean([geodesic(r[-1], np.asarray(TARGET)) for r in repro]))
 
     x0 = random_starts(settings["starts"], seed)
-    reach, dist = stability_audit(m, x0, settings["audit_dt"], settings["horizon"], settings["tol"])
+    if plot:
+        reach, dist, paths = stability_audit(m, x0, settings["audit_dt"], settings["horizon"], settings["tol"],
+                                             paths=_plot_rollouts(settings))
+    else:
+        reach, dist = stability_audit(m, x0, settings["audit_dt"], settings["horizon"], settings["tol"])
     failed = ~np.isfinite(reach)
     stuck = failed & (dist > math.pi - 0.1)
 
@@ -384,7 +398,7 @@ def _run_job(shape, model, seed, settings, out, plot):
         common.write_json(_record_path(out, shape, model, seed),
                           {"settings": settings, "code": code_fingerprint(), "result": result})
     if plot:
-        result["plot"] = _plot_data(m, trajs, repro, x0, failed, settings)
+        result["plot"] = _plot_data(m, trajs, repro, x0, failed, paths)
     return result
 
 
@@ -427,7 +441,13 @@ def random_starts(count: int, seed: int) -> np.ndarray:
     return v / np.linalg.norm(v, axis=1, keepdims=True)
 
 
-def _plot_data(model, trajs, repro, x0, failed, settings, grid: int = 41, rollouts: int = 40):
+def _plot_rollouts(settings, rollouts: int = 40):
+    """(starts, steps, every) of the figures' rollouts: the first 40 audit starts over min(horizon, 30) s."""
+    steps = int(round(min(settings["horizon"], 30.0) / settings["audit_dt"]))
+    return rollouts, steps, max(1, steps // 300)
+
+
+def _plot_data(model, trajs, repro, x0, failed, paths, grid: int = 41):
     lim = math.pi
     g = np.linspace(-lim, lim, grid)
     zx, zy = np.meshgrid(g, g)
@@ -437,11 +457,9 @@ def _plot_data(model, trajs, repro, x0, failed, settings, grid: int = 41, rollou
         zd = model.chart_velocity(torch.as_tensor(z[inside], dtype=model.dtype)).numpy()
     vel = np.full_like(z, np.nan)
     vel[inside] = zd
-    steps = int(round(min(settings["horizon"], 30.0) / settings["audit_dt"]))
-    _, paths = rollout(model, x0[:rollouts], settings["audit_dt"], steps, keep_every=max(1, steps // 300))
     return {"grid": g, "chart_velocity": vel.reshape(grid, grid, 2), "demos": [t[::5] for t in trajs],
             "repro": [r[::5] for r in repro], "failed_starts": x0[failed], "rollouts": paths,
-            "rollout_failed": failed[:rollouts]}
+            "rollout_failed": failed[:paths.shape[1]]}
 
 
 # -------------------------------------------------------------------------------------------------------------
