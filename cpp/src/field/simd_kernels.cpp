@@ -177,6 +177,11 @@ __attribute__((target("avx2,fma"))) void gemv_avx2(const double* W, Idx M, Idx K
   }
 }
 
+// q(r) of expm1(r) = r + r^2 q(r): the Taylor coefficients 1/13! .. 1/2, highest first (Horner), for both tanh kernels.
+constexpr double kExpm1Taylor[12] = {1.0 / 6227020800.0, 1.0 / 479001600.0, 1.0 / 39916800.0, 1.0 / 3628800.0,
+                                     1.0 / 362880.0,     1.0 / 40320.0,     1.0 / 5040.0,     1.0 / 720.0,
+                                     1.0 / 120.0,        1.0 / 24.0,        1.0 / 6.0,        0.5};
+
 // tanh(a + b), 8 lanes: tanh(t) = E / (E + 2), E = expm1(2 t), t = |a + b| clamped to 20 (tanh(20) rounds to
 // 1), sign restored by copysign (tanh(-0) = -0), NaN propagated. expm1(y), y in [0, 40]: y = k ln2 + r,
 // |r| <= ln2 / 2 (Cody-Waite with FMA), expm1(r) = r + r^2 q(r) with q the Taylor polynomial to r^13 (truncation
@@ -192,11 +197,8 @@ __attribute__((target("avx512f"))) inline __m512d tanh8(__m512d x) noexcept {
                                          _MM_FROUND_TO_NEAREST_INT | _MM_FROUND_NO_EXC);
   __m512d r = _mm512_fnmadd_pd(k, _mm512_set1_pd(0.6931471805599453), y);  // ln2 hi (nearest double)
   r = _mm512_fnmadd_pd(k, _mm512_set1_pd(2.3190468138462996e-17), r);        // ln2 - hi
-  static constexpr double c[12] = {1.0 / 6227020800.0, 1.0 / 479001600.0, 1.0 / 39916800.0, 1.0 / 3628800.0,
-                                   1.0 / 362880.0,     1.0 / 40320.0,     1.0 / 5040.0,     1.0 / 720.0,
-                                   1.0 / 120.0,        1.0 / 24.0,        1.0 / 6.0,        0.5};
-  __m512d q = _mm512_set1_pd(c[0]);
-  for (int i = 1; i < 12; ++i) q = _mm512_fmadd_pd(q, r, _mm512_set1_pd(c[i]));
+  __m512d q = _mm512_set1_pd(kExpm1Taylor[0]);
+  for (int i = 1; i < 12; ++i) q = _mm512_fmadd_pd(q, r, _mm512_set1_pd(kExpm1Taylor[i]));
   const __m512d em = _mm512_fmadd_pd(_mm512_mul_pd(r, r), q, r);  // expm1(r)
   const __m512d one = _mm512_set1_pd(1.0);
   const __m512d E = _mm512_add_pd(_mm512_scalef_pd(em, k), _mm512_sub_pd(_mm512_scalef_pd(one, k), one));
@@ -229,11 +231,8 @@ __attribute__((target("avx2,fma"))) inline __m256d tanh4(__m256d x) noexcept {
                                     _MM_FROUND_TO_NEAREST_INT | _MM_FROUND_NO_EXC);
   __m256d r = _mm256_fnmadd_pd(k, _mm256_set1_pd(0.6931471805599453), y);
   r = _mm256_fnmadd_pd(k, _mm256_set1_pd(2.3190468138462996e-17), r);
-  static constexpr double c[12] = {1.0 / 6227020800.0, 1.0 / 479001600.0, 1.0 / 39916800.0, 1.0 / 3628800.0,
-                                   1.0 / 362880.0,     1.0 / 40320.0,     1.0 / 5040.0,     1.0 / 720.0,
-                                   1.0 / 120.0,        1.0 / 24.0,        1.0 / 6.0,        0.5};
-  __m256d q = _mm256_set1_pd(c[0]);
-  for (int i = 1; i < 12; ++i) q = _mm256_fmadd_pd(q, r, _mm256_set1_pd(c[i]));
+  __m256d q = _mm256_set1_pd(kExpm1Taylor[0]);
+  for (int i = 1; i < 12; ++i) q = _mm256_fmadd_pd(q, r, _mm256_set1_pd(kExpm1Taylor[i]));
   const __m256d em = _mm256_fmadd_pd(_mm256_mul_pd(r, r), q, r);  // expm1(r)
   // 2^k: k + (2^52 + 1023) holds 1023 + k in its low mantissa bits; shifted into the exponent field
   const __m256d two_k = _mm256_castsi256_pd(
