@@ -215,8 +215,11 @@ class Results:
         self.bwtab = load_read_bandwidth(results)
         self.peak = {k: max((r.get("GFLOPS", 0) for r in self.cpp.get(f"BM_Peak_{k}", [])), default=NAN)
                      for k in ("SSE2", "AVX2FMA", "AVX512")}
-        measured = [v for v in self.peak.values() if v == v]
-        self.best_peak = max(measured) if measured else NAN
+        measured = {k: v for k, v in self.peak.items() if v == v}
+        self.best_peak = max(measured.values()) if measured else NAN
+        # the instruction set of that peak, as the tables name it
+        self.best_peak_isa = ({"SSE2": "SSE2", "AVX2FMA": "AVX2 FMA", "AVX512": "AVX-512"}
+                              [max(measured, key=measured.get)] if measured else "none")
 
     def path(self, name):
         return os.path.join(self.dir, name)
@@ -372,7 +375,7 @@ def section_targets(r):
          f"| paper-size SE(3) field (6-512-512-6 tanh, K=5), one pose, velocity with exact pullback: p99 <= 1 ms "
          f"| CPU p99 {fmt_t(paper['cpu_p99_ns'])} (p50 {fmt_t(paper['cpu_p50_ns'])}); wall p99 {fmt_t(paper['p99_ns'])} "
          f"| {ok(paper['cpu_p99_ns'], TARGETS['paper_p99_ns'])} |",
-         f"| ... >= 50 % of the measured single-core FMA throughput ({best_peak:.1f} GFLOP/s, AVX-512) for its "
+         f"| ... >= 50 % of the measured single-core FMA throughput ({best_peak:.1f} GFLOP/s, {r.best_peak_isa}) for its "
          f"{pf / 1e6:.1f} MFLOP | {gflops_paper:.1f} GFLOP/s at p50 = **{100 * frac:.0f} %** of peak "
          f"({100 * frac - 50:+.0f} points against the 50 % target; 50 % is p50 <= {fmt_t(pf / (0.5 * best_peak))}) "
          f"| {ok(frac, 0.5, below=False)} (limits: below) |",
@@ -452,8 +455,12 @@ def _limit_rate_loop(r):
     fifo = rl.get("fifo")
     evidence = ""
     if fifo and "overruns_per_sixth" in fifo:
-        evidence = (f" Evidence: the overruns are spread over the whole run, not a start-up effect (per 10 s: "
-                    f"{', '.join(str(x) for x in fifo['overruns_per_sixth'])}), and even at SCHED_FIFO 80 one "
+        # the spread over time is shown by whichever run overran (SCHED_FIFO may have 0 in every sixth)
+        spread = fifo if fifo["overruns"] > 0 else rl["other"]
+        which = "SCHED_FIFO 80" if spread is fifo else "SCHED_OTHER"
+        evidence = (f" Evidence: the overruns are spread over the whole run, not a start-up effect ({which}, per "
+                    f"10 s: {', '.join(str(x) for x in spread.get('overruns_per_sixth', []))}), and even at "
+                    f"SCHED_FIFO 80 one "
                     f"update() took {fifo['update_max_wall_minus_cpu_s'] * 1e6:.0f} µs more wall than CPU time "
                     f"(preempted mid-computation by something other than the guest's SCHED_OTHER tasks: an "
                     f"interrupt, a kernel thread or the host), while its CPU "

@@ -231,6 +231,9 @@ def test_target_verdicts_follow_the_numbers(tmp_path):
     assert "CPU p99 700.0 µs" in paper and _verdict(paper) == "**met**"  # <= 1 ms
     peak = _target_row(text, "... >= 50 % of the measured")
     assert "**53 %** of peak" in peak and _verdict(peak) == "**met** (limits: below)"  # 18.6 MFLOP / 350 µs
+    assert "(100.0 GFLOP/s, AVX-512)" in peak  # the instruction set of the best measured peak, named
+    # the overruns' spread over time is quoted from the run that overran (here SCHED_OTHER; SCHED_FIFO had 0)
+    assert "(SCHED_OTHER, per 10 s: 169, 169, 169, 169, 169, 169)" in text
     batch = _target_row(text, "batched default-model SE(3) evaluation")
     assert "CPU-bound 250.0 k/s" in batch  # 2 threads / 8 µs per pose
     assert _verdict(batch) == "**met** CPU-bound; **not met** on the wall clock under load"
