@@ -216,10 +216,9 @@ class Results:
         self.peak = {k: max((r.get("GFLOPS", 0) for r in self.cpp.get(f"BM_Peak_{k}", [])), default=NAN)
                      for k in ("SSE2", "AVX2FMA", "AVX512")}
         measured = {k: v for k, v in self.peak.items() if v == v}
-        self.best_peak = max(measured.values()) if measured else NAN
-        # the instruction set of that peak, as the tables name it
-        self.best_peak_isa = ({"SSE2": "SSE2", "AVX2FMA": "AVX2 FMA", "AVX512": "AVX-512"}
-                              [max(measured, key=measured.get)] if measured else "none")
+        best = max(measured, key=measured.get) if measured else None
+        self.best_peak = measured[best] if best else NAN
+        self.best_peak_isa = {"SSE2": "SSE2", "AVX2FMA": "AVX2 FMA", "AVX512": "AVX-512", None: "none"}[best]
 
     def path(self, name):
         return os.path.join(self.dir, name)

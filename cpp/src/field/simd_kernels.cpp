@@ -211,13 +211,16 @@ __attribute__((target("avx512f"))) inline __m512d tanh8(__m512d x) noexcept {
   return _mm512_mask_blend_pd(nan, res, x);
 }
 
+// b = nullptr: no bias (-0 is added: x + -0 = x exactly)
 __attribute__((target("avx512f"))) void tanh_bias_avx512(double* a, const double* b, Idx n) noexcept {
+  const __m512d none = _mm512_set1_pd(-0.0);
   Idx i = 0;
   for (; i + 8 <= n; i += 8)
-    _mm512_storeu_pd(a + i, tanh8(_mm512_add_pd(_mm512_loadu_pd(a + i), _mm512_loadu_pd(b + i))));
+    _mm512_storeu_pd(a + i, tanh8(_mm512_add_pd(_mm512_loadu_pd(a + i), b ? _mm512_loadu_pd(b + i) : none)));
   if (i < n) {
     const __mmask8 m = static_cast<__mmask8>((1u << (n - i)) - 1u);
-    _mm512_mask_storeu_pd(a + i, m, tanh8(_mm512_add_pd(_mm512_maskz_loadu_pd(m, a + i), _mm512_maskz_loadu_pd(m, b + i))));
+    const __m512d bias = b ? _mm512_mask_loadu_pd(none, m, b + i) : none;
+    _mm512_mask_storeu_pd(a + i, m, tanh8(_mm512_add_pd(_mm512_maskz_loadu_pd(m, a + i), bias)));
   }
 }
 
@@ -244,14 +247,16 @@ __attribute__((target("avx2,fma"))) inline __m256d tanh4(__m256d x) noexcept {
   return _mm256_blendv_pd(res, x, _mm256_cmp_pd(x, x, _CMP_UNORD_Q));
 }
 
+// b = nullptr: no bias (-0 is added: x + -0 = x exactly)
 __attribute__((target("avx2,fma"))) void tanh_bias_avx2(double* a, const double* b, Idx n) noexcept {
+  const __m256d none = _mm256_set1_pd(-0.0);
   Idx i = 0;
   for (; i + 4 <= n; i += 4)
-    _mm256_storeu_pd(a + i, tanh4(_mm256_add_pd(_mm256_loadu_pd(a + i), _mm256_loadu_pd(b + i))));
+    _mm256_storeu_pd(a + i, tanh4(_mm256_add_pd(_mm256_loadu_pd(a + i), b ? _mm256_loadu_pd(b + i) : none)));
   if (i < n) {
     const Idx m = n - i;
     const __m256i mask = _mm256_setr_epi64x(-1, m > 1 ? -1 : 0, m > 2 ? -1 : 0, 0);
-    const __m256d v = _mm256_add_pd(_mm256_maskload_pd(a + i, mask), _mm256_maskload_pd(b + i, mask));
+    const __m256d v = _mm256_add_pd(_mm256_maskload_pd(a + i, mask), b ? _mm256_maskload_pd(b + i, mask) : none);
     _mm256_maskstore_pd(a + i, mask, tanh4(v));
   }
 }
@@ -264,14 +269,22 @@ struct Choice {
   GemvKernel gemv;
 };
 
+bool has_avx512f() noexcept {
+  __builtin_cpu_init();
+  return __builtin_cpu_supports("avx512f");
+}
+bool has_avx2_fma() noexcept {
+  __builtin_cpu_init();
+  return __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
+}
+
 Choice choose() noexcept {
   const char* env = std::getenv("LIESVF_GEMM");  // "portable", "avx2" (skip AVX-512), unset: the best
   const bool portable = env && std::strcmp(env, "portable") == 0;
   const bool no512 = env && std::strcmp(env, "avx2") == 0;
   if (portable) return {nullptr, "portable", nullptr, 1, nullptr};
-  __builtin_cpu_init();
-  if (!no512 && __builtin_cpu_supports("avx512f")) return {gemm_avx512, "avx512f", tanh_bias_avx512, 16, gemv_avx2};
-  if (__builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma")) return {gemm_avx2, "avx2+fma", tanh_bias_avx2, 8, gemv_avx2};
+  if (!no512 && has_avx512f()) return {gemm_avx512, "avx512f", tanh_bias_avx512, 16, gemv_avx2};
+  if (has_avx2_fma()) return {gemm_avx2, "avx2+fma", tanh_bias_avx2, 8, gemv_avx2};
   return {nullptr, "portable", nullptr, 1, nullptr};
 }
 
@@ -286,10 +299,8 @@ GemmKernel simd_gemm() noexcept { return choice().kernel; }
 TanhKernel simd_tanh() noexcept { return choice().tanh; }
 GemvKernel simd_gemv() noexcept { return choice().gemv; }
 TanhKernel simd_tanh_of(const char* isa) noexcept {
-  __builtin_cpu_init();
-  if (std::strcmp(isa, "avx512f") == 0 && __builtin_cpu_supports("avx512f")) return tanh_bias_avx512;
-  if (std::strcmp(isa, "avx2+fma") == 0 && __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma"))
-    return tanh_bias_avx2;
+  if (std::strcmp(isa, "avx512f") == 0 && has_avx512f()) return tanh_bias_avx512;
+  if (std::strcmp(isa, "avx2+fma") == 0 && has_avx2_fma()) return tanh_bias_avx2;
   return nullptr;
 }
 

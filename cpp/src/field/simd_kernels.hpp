@@ -33,7 +33,8 @@ using GemvKernel = void (*)(const double* W, std::ptrdiff_t M, std::ptrdiff_t K,
 /// FMA, a non-x86 build, or LIESVF_GEMM=portable). Chosen with simd_gemm, once.
 GemvKernel simd_gemv() noexcept;
 
-/// a[i] = tanh(a[i] + b[i]), i < n, to a few ulp (not correctly rounded: std::tanh gives other last bits).
+/// a[i] = tanh(a[i] + b[i]), i < n, to a few ulp (not correctly rounded: std::tanh gives other last bits);
+/// b = nullptr: a[i] = tanh(a[i]).
 using TanhKernel = void (*)(double* a, const double* b, std::ptrdiff_t n) noexcept;
 /// The vectorised tanh for this CPU (AVX-512F, else AVX2 + FMA: the same bits), or nullptr (use std::tanh). Chosen
 /// with simd_gemm, once.

@@ -29,7 +29,6 @@ enum Column : int {
   kKnot,       // knot values y_k [K+1]
   kGradE,      // a = dS/de [K-1]
   kCotangent,  // E beta a (1 - tanh^2 N): the conditioner's output cotangent [K-1]
-  kNegZero,    // -0.0 [K-1]: the zero bias of the vectorised tanh on the output layer (x + -0 = x exactly)
   kColumns
 };
 
@@ -131,7 +130,7 @@ void conditioner(const SplineFlow& flow, const SplineLayer& layer, Scratch& scra
   product(layer, H, false, H == 0 ? c.data() : scratch.cond_act[H - 1].data(), th.data());
   if (simd_tanh) {
     th = flow.lipschitz * (th + layer.b[H]);
-    simd_tanh(th.data(), scratch.bins.col(kNegZero).data(), th.size());
+    simd_tanh(th.data(), nullptr, th.size());
   } else {
     th.array() = (flow.lipschitz * (th + layer.b[H])).array().tanh();
   }
@@ -297,7 +296,6 @@ void SplineKernels::size_workspace(const SplineFlow& flow, Workspace& ws) {
   }
   ws.cond_grad_.setZero(widest);
   ws.bins_.setZero(flow.bins + 1, kColumns);
-  ws.bins_.col(kNegZero).setConstant(-0.0);
 }
 
 bool SplineKernels::fits(const SplineFlow& flow, const Workspace& ws) noexcept {

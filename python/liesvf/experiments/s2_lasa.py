@@ -275,34 +275,33 @@ def rollout(model, x0: np.ndarray, dt, steps: int, keep_every: int = 0):
 def stability_audit(model, x0: np.ndarray, dt: float, horizon: float, tol: float,
                     target: Sequence[float] = TARGET, paths: Optional[Tuple[int, int, int]] = None):
     """Integrate from every start until it comes within ``tol`` of the target or ``horizon`` seconds pass:
-    (the time it first got within ``tol``, inf if never ``[B]``; the distance where it stopped ``[B]``).
+    (the time it first got within ``tol``, inf if never ``[B]``; the distance where it stopped ``[B]``; the
+    kept paths or None).
 
     A start that reached the target is no longer integrated (the metric is "reaches within the horizon").
-    ``paths = (n, steps, every)`` also returns the first ``n`` starts' paths ``[S, n, 3]`` over the first
-    ``steps`` steps, every ``every``-th state and the start (a start that arrived stays where it arrived): the
-    figures' rollouts, without integrating them a second time.
+    ``paths = (n, steps, every)``, ``steps <= horizon / dt``, keeps the first ``n`` starts' paths ``[S, n, 3]``:
+    the start and every ``every``-th state of the first ``steps`` steps (a start that arrived stays where it
+    arrived): the figures' rollouts, without integrating them a second time.
     """
     x = torch.as_tensor(np.asarray(x0, dtype=np.float64), dtype=model.dtype).clone()
     t = np.asarray(target, dtype=np.float64)
     reach = np.full(len(x), np.inf)
     reach[geodesic(x.numpy(), t) < tol] = 0.0
     active = np.flatnonzero(~np.isfinite(reach))
-    n_kept, kept_steps, every = paths if paths else (0, 0, 1)
-    kept = [x[:n_kept].numpy().copy()] if paths else None
-    for k in range(max(int(round(horizon / dt)), kept_steps)):
+    n_kept, kept_steps, every = paths or (0, 0, 1)
+    kept = [x[:n_kept].numpy().copy()]
+    for k in range(int(round(horizon / dt))):
+        if len(active) == 0 and k >= kept_steps:
+            break
         if len(active):
             xa = advance(model, x[active], dt)
             x[active] = xa
             done = geodesic(xa.numpy(), t) < tol
             reach[active[done]] = (k + 1) * dt
             active = active[~done]
-        if paths and k < kept_steps and (k + 1) % every == 0:
+        if k < kept_steps and (k + 1) % every == 0:
             kept.append(x[:n_kept].numpy().copy())
-        if len(active) == 0 and (not paths or k + 1 >= kept_steps):
-            break
-    if paths:
-        return reach, geodesic(x.numpy(), t), np.stack(kept)
-    return reach, geodesic(x.numpy(), t)
+    return reach, geodesic(x.numpy(), t), (np.stack(kept) if paths else None)
 
 
 def geodesic(x: np.ndarray, y: np.ndarray) -> np.ndarray:
@@ -370,11 +369,8 @@ def _run_job(shape, model, seed, settings, out, plot):
     repro_final = float(np.mean([geodesic(r[-1], np.asarray(TARGET)) for r in repro]))
 
     x0 = random_starts(settings["starts"], seed)
-    if plot:
-        reach, dist, paths = stability_audit(m, x0, settings["audit_dt"], settings["horizon"], settings["tol"],
-                                             paths=_plot_rollouts(settings))
-    else:
-        reach, dist = stability_audit(m, x0, settings["audit_dt"], settings["horizon"], settings["tol"])
+    reach, dist, paths = stability_audit(m, x0, settings["audit_dt"], settings["horizon"], settings["tol"],
+                                         paths=_plot_rollouts(settings) if plot else None)
     failed = ~np.isfinite(reach)
     stuck = failed & (dist > math.pi - 0.1)
 

@@ -131,11 +131,13 @@ void expect_tanh_within_four_ulp(const TanhKernel th) {
     EXPECT_EQ(std::signbit(s[i]), std::signbit(want)) << in[i];
     EXPECT_LE(ulp_error(s[i], want), 1.0) << in[i];
   }
-  // Every tail length (masked lanes) gives the same values as the full packets.
+  // Every tail length (masked lanes) gives the same values as the full packets; no bias (nullptr) is a bias of -0.
   for (std::ptrdiff_t len = 1; len <= 17; ++len) {
-    std::vector<double> p(x.begin(), x.begin() + len), q(p), z(len, 0.0);
+    std::vector<double> p(x.begin(), x.begin() + len), q(p), z(len, -0.0), r(p);
     th(p.data(), z.data(), len);
+    th(r.data(), nullptr, len);
     for (std::ptrdiff_t i = 0; i < len; ++i) EXPECT_LE(ulp_error(p[i], std::tanh(q[i])), 4.0);
+    EXPECT_EQ(std::memcmp(p.data(), r.data(), len * sizeof(double)), 0) << len;
   }
 }
 
