@@ -303,9 +303,12 @@ def section_peak(r):
          "",
          "| kernel | GFLOP/s (best repetition, CPU time) |",
          "|---|---|"]
-    for k, label in (("SSE2", "SSE2 mul + add (all a build without `-march` can use)"),
-                     ("AVX2FMA", "AVX2 FMA (4 lanes)"), ("AVX512", "AVX-512 FMA (8 lanes): the machine's peak")):
-        L.append(f"| {label} | {r.peak[k]:.1f} |")
+    names = {"SSE2": "SSE2 mul + add (all a build without `-march` can use)", "AVX2FMA": "AVX2 FMA (4 lanes)",
+             "AVX512": "AVX-512 FMA (8 lanes)"}
+    for k, label in names.items():
+        value = f"{r.peak[k]:.1f}" if r.peak[k] == r.peak[k] else "not measured (the CPU lacks it)"
+        peak = ": the machine's peak" if value[0].isdigit() and r.peak[k] == r.best_peak else ""
+        L.append(f"| {label}{peak} | {value} |")
     L.append("")
     return L
 

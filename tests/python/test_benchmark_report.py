@@ -53,14 +53,15 @@ def _gbench(path, runs):
         json.dump({"context": {"date": "fake"}, "benchmarks": runs}, f)
 
 
-def write_fake_results(d, update_p99_us=30.0, batch_cpu_ns_per_pose=8e3):
+def write_fake_results(d, update_p99_us=30.0, batch_cpu_ns_per_pose=8e3,
+                       peaks=(("SSE2", 20.0), ("AVX2FMA", 55.0), ("AVX512", 100.0))):
     """Every input report.py reads. update_p99_us: Kuka/Update/se3_default's CPU p99; batch_cpu_ns_per_pose:
     the CPU time per pose (and per thread) of Batch/se3_default/4096/2 (8 µs -> 250k poses/s CPU-bound)."""
     mf = report._make_fields()
     os.makedirs(d, exist_ok=True)
 
     fma = []
-    for k, g in (("SSE2", 20.0), ("AVX2FMA", 55.0), ("AVX512", 100.0)):
+    for k, g in peaks:
         fma += [{"name": f"BM_Peak_{k}", "run_name": f"BM_Peak_{k}", "run_type": "iteration", "GFLOPS": g - i,
                  "cpu_time": 1.0, "time_unit": "ms"} for i in range(3)]
     _gbench(os.path.join(d, "bench_fma.json"), fma)
@@ -252,6 +253,16 @@ def test_target_verdicts_follow_the_numbers(tmp_path):
     batch = _target_row(text, "batched default-model SE(3) evaluation")
     assert "CPU-bound 100.0 k/s" in batch
     assert _verdict(batch) == "**not met** CPU-bound; **not met** on the wall clock under load"
+
+
+def test_peak_table_names_the_best_measured_isa(tmp_path):
+    """On a CPU without AVX-512 (its benchmark skipped) the table says so and the AVX2 row is the peak."""
+    d = write_fake_results(str(tmp_path / "avx2"), peaks=(("SSE2", 20.0), ("AVX2FMA", 55.0)))
+    text, _ = _build(d, tmp_path)
+    assert "| AVX-512 FMA (8 lanes) | not measured (the CPU lacks it) |" in text
+    assert "| AVX2 FMA (4 lanes): the machine's peak | 55.0 |" in text
+    assert "nan" not in text.split("## Single-core floating-point peak")[1].split("##")[0]
+    assert "(55.0 GFLOP/s, AVX2 FMA)" in _target_row(text, "... >= 50 % of the measured")
 
 
 def test_ok():
