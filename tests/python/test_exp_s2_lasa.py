@@ -184,3 +184,50 @@ def test_ray_backend_gives_the_local_numbers(tmp_path, float64_default):
     remote = E.run(str(tmp_path / "ray"), backend="ray", **kw)
     assert remote["backend"] == "ray" and len(remote["runs"]) == 2
     np.testing.assert_equal(_numbers(remote), _numbers(local))        # bit for bit (NaN == NaN here)
+
+
+
+def test_first_seed_runs_the_later_seeds_of_a_grid(tmp_path):
+    kw = dict(quick=True, shapes=["Line"], models=("rff",), overrides=TINY, plots=False, progress=False, workers=1)
+    later = E.run(str(tmp_path / "later"), seeds=1, first_seed=1, **kw)
+    assert [r["seed"] for r in later["runs"]] == [1] and later["first_seed"] == 1
+    direct = E.run_job("Line", "rff", 1, dict(E.QUICK, **TINY))        # the job of seed 1 in any grid
+    np.testing.assert_equal(_numbers(later), _numbers({"runs": [direct]}))
+    with pytest.raises(ValueError, match="first_seed"):
+        E.run(str(tmp_path / "bad"), first_seed=-1, **kw)
+    assert not os.path.exists(tmp_path / "bad")
+
+
+def _results_file(path, models, seeds, shapes=("Line", "Worm")):
+    """A results.json as run() writes it, with made-up metrics (mse = area = a function of the job)."""
+    runs = [{"shape": s, "model": m, "seed": k, "mse": 0.1 * (i + 1) + 0.01 * k * (j + 1),
+             "area": 1.0 / (i + 1) + 0.01 * k, "parameters": 10 * (i + 1),
+             **{x: 0.0 for x in E.METRICS if x not in ("mse", "area")}}
+            for j, s in enumerate(shapes) for i, m in enumerate(models) for k in seeds]
+    with open(path, "w") as f:
+        json.dump({"quick": False, "models": list(models), "settings": {"iterations": 7}, "runs": runs}, f)
+    return str(path)
+
+
+def test_merge_combines_sources_and_counts_wins_on_the_mean_over_seeds(tmp_path):
+    a = _results_file(tmp_path / "a.json", ["ours", "rff"], [0])
+    b = _results_file(tmp_path / "b.json", ["ours", "affine", "rff"], [1, 2])
+    merged = E.merge(str(tmp_path / "m"), [(a, ["ours", "rff"]), (b, ["ours", "rff"])])
+    assert merged["seed_values"] == [0, 1, 2] and merged["models"] == ["ours", "rff"] and len(merged["runs"]) == 12
+    for shape in ("Line", "Worm"):
+        for m in ("ours", "rff"):
+            vals = [r["mse"] for r in merged["runs"] if r["shape"] == shape and r["model"] == m]
+            assert merged["per_shape"][shape][m]["mse"]["mean"] == pytest.approx(np.mean(vals))
+    # mse grows with the model's index, area falls with it: ours wins every shape in mse, rff in area
+    assert E.most_accurate(merged, "mse") == {"ours": 2, "rff": 0}
+    assert E.most_accurate(merged, "area") == {"ours": 0, "rff": 2}
+    table = open(tmp_path / "m" / "table.md").read()
+    assert "Most accurate in mse (mean over seeds) on: ours 2, rff 0 of 2 shapes" in table
+    assert json.load(open(tmp_path / "m" / "results.json"))["sources"][1]["models"] == ["ours", "rff"]
+    with pytest.raises(ValueError, match="earlier source"):
+        E.merge(str(tmp_path / "bad"), [(a, ["ours"]), (a, ["ours"])])
+    with pytest.raises(ValueError, match="missing"):
+        E.merge(str(tmp_path / "bad"), [(a, ["ours", "rff"]), (b, ["ours"])])
+    with pytest.raises(ValueError, match="has no runs"):
+        E.merge(str(tmp_path / "bad"), [(a, ["affine"])])
+    assert not os.path.exists(tmp_path / "bad")

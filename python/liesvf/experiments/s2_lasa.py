@@ -49,6 +49,10 @@ Outputs in ``out``: ``results.json`` (settings, every run's metrics, the summary
 shapes and seeds, and per shape), ``models/`` (ours as .safetensors for the C++ evaluator, baselines as torch
 files), ``fields_<shape>.png`` (the chart at the target with streamlines, demos, reproductions and failed starts)
 and ``sphere_<shape>.png`` (3-D sphere: demos, reproductions and rollouts from random starts).
+
+More seeds later: ``run(..., seeds=n, first_seed=k)`` runs seeds ``k .. k + n - 1`` only, and :func:`merge`
+combines finished results files into one grid (``table.md`` then counts each model's per-shape wins on the mean
+over seeds).
 """
 from __future__ import annotations
 
@@ -463,10 +467,12 @@ def _plot_data(model, trajs, repro, x0, failed, paths, grid: int = 41):
 def run(out: str, quick: bool = False, shapes: Optional[Sequence[str]] = None, seeds: int = 1,
         backend: str = "local", *, models: Sequence[str] = MODELS, overrides: Optional[Dict[str, Any]] = None,
         workers: Optional[int] = None, plots: bool = True, progress: bool = True,
-        reuse: bool = True) -> Dict[str, Any]:
+        reuse: bool = True, first_seed: int = 0) -> Dict[str, Any]:
     """Run the grid shape x model x seed, write ``out/results.json``, ``out/table.md`` and the plots.
 
     ``overrides`` replaces entries of the QUICK/FULL settings (e.g. ``{"iterations": 50}`` for a smoke test).
+    The seeds are ``first_seed .. first_seed + seeds - 1`` (a job's numbers depend on its seed only, so seeds run
+    apart and combined by :func:`merge` equal one run of them all).
     Every finished job leaves ``out/runs/<shape>-<model>-s<seed>.json``; with ``reuse`` a rerun into the same
     ``out`` takes those whose settings and code fingerprint match instead of recomputing them (jobs that make
     plots always run), so an interrupted full run can be continued by running the same command again.
@@ -479,6 +485,8 @@ def run(out: str, quick: bool = False, shapes: Optional[Sequence[str]] = None, s
         settings[k] = type(settings[k])(v)
     if int(seeds) < 1:
         raise ValueError(f"seeds must be >= 1, got {seeds}")
+    if int(first_seed) < 0:
+        raise ValueError(f"first_seed must be >= 0, got {first_seed}")
     shapes = list(shapes) if shapes else list(QUICK_SHAPES if quick else DEFAULT_SHAPES)
     known = set(available_shapes())
     bad = [s for s in shapes if s not in known]
@@ -489,8 +497,8 @@ def run(out: str, quick: bool = False, shapes: Optional[Sequence[str]] = None, s
             raise ValueError(f"unknown model {m!r}; expected one of {', '.join(MODELS + EXTRA_MODELS)}")
     os.makedirs(out, exist_ok=True)
     plot_shapes = set(shapes[:PLOT_SHAPES]) if plots else set()
-    jobs = [dict(shape=s, model=m, seed=k, settings=settings, out=out, plot=(s in plot_shapes and k == 0))
-            for s in shapes for k in range(int(seeds)) for m in models]
+    jobs = [dict(shape=s, model=m, seed=k, settings=settings, out=out, plot=(s in plot_shapes and k == int(first_seed)))
+            for s in shapes for k in range(int(first_seed), int(first_seed) + int(seeds)) for m in models]
     fingerprint = code_fingerprint()
     results: List[Optional[Dict[str, Any]]] = [None] * len(jobs)
     if reuse:
@@ -516,7 +524,7 @@ def run(out: str, quick: bool = False, shapes: Optional[Sequence[str]] = None, s
     per_shape = {s: common.summarize([r for r in runs if r["shape"] == s], METRICS, by="model") for s in shapes}
     wall = time.perf_counter() - t0
     doc = {"experiment": NAME, "quick": bool(quick), "backend": backend, "shapes": shapes, "models": list(models),
-           "seeds": int(seeds), "settings": settings,
+           "seeds": int(seeds), "first_seed": int(first_seed), "settings": settings,
            "mapping": {"target": list(TARGET), "theta_max": settings["theta_max"],
                        "map": "x = exp_target(c p), c = theta_max / max |p| over the shape's demos"},
            "metrics": {"mse": "rad^2, squared geodesic error at equal times, mean over samples and demos",
@@ -533,6 +541,57 @@ def run(out: str, quick: bool = False, shapes: Optional[Sequence[str]] = None, s
     doc["wall_seconds"] = time.perf_counter() - t0
     common.write_json(os.path.join(out, "results.json"), doc)
     return doc
+
+
+def merge(out: str, sources: Sequence[Tuple[str, Sequence[str]]]) -> Dict[str, Any]:
+    """Combine finished runs into one ``out/results.json`` and ``out/table.md``, e.g. seeds run at different times.
+
+    ``sources``: ``(path of a results.json, models to take from it)`` pairs. Each (shape, model, seed) may come from
+    one source only (a ValueError otherwise), and every model must have the same shapes and seeds. The document
+    keeps each source's path, models and settings; its ``settings`` are the first source's."""
+    runs: List[Dict[str, Any]] = []
+    seen = set()
+    used = []
+    for path, take in sources:
+        with open(path) as f:
+            doc = json.load(f)
+        missing = [m for m in take if m not in doc["models"]]
+        if missing:
+            raise ValueError(f"{path} has no runs of {', '.join(missing)} (it has {', '.join(doc['models'])})")
+        for r in doc["runs"]:
+            if r["model"] not in take:
+                continue
+            key = (r["shape"], r["model"], int(r["seed"]))
+            if key in seen:
+                raise ValueError(f"{path}: {key} is also in an earlier source")
+            seen.add(key)
+            runs.append(r)
+        used.append({"path": path, "models": list(take), "settings": doc["settings"], "quick": doc["quick"]})
+    models = list(dict.fromkeys(r["model"] for r in runs))
+    shapes = list(dict.fromkeys(r["shape"] for r in runs))
+    seeds = sorted({int(r["seed"]) for r in runs})
+    grid = {(s, m, k) for s in shapes for m in models for k in seeds}
+    if grid != seen:
+        raise ValueError(f"the sources do not cover shapes x models x seeds: {len(grid - seen)} job(s) missing")
+    doc = {"experiment": NAME, "quick": used[0]["quick"], "shapes": shapes, "models": models, "seeds": len(seeds),
+           "seed_values": seeds, "settings": used[0]["settings"], "sources": used, "runs": runs,
+           "summary": common.summarize(runs, METRICS, by="model"),
+           "per_shape": {s: common.summarize([r for r in runs if r["shape"] == s], METRICS, by="model")
+                         for s in shapes}}
+    os.makedirs(out, exist_ok=True)
+    common.write_json(os.path.join(out, "results.json"), doc)
+    common.write_text(os.path.join(out, "table.md"), tables(doc))
+    return doc
+
+
+def most_accurate(doc: Dict[str, Any], metric: str = "mse") -> Dict[str, int]:
+    """How many shapes each model is the most accurate on, by its mean ``metric`` over seeds (ties to the first)."""
+    wins = {m: 0 for m in doc["models"]}
+    for shape in doc["shapes"]:
+        ps = doc["per_shape"][shape]
+        best = min((m for m in doc["models"] if m in ps), key=lambda m: ps[m][metric]["mean"])
+        wins[best] += 1
+    return wins
 
 
 def tables(doc: Dict[str, Any]) -> str:
@@ -556,6 +615,10 @@ def tables(doc: Dict[str, Any]) -> str:
         rows.append([shape] + [f"{ps[m]['mse']['mean']:.3g} / {ps[m]['area']['mean']:.3g} / "
                                f"{ps[m]['unstable_pct']['mean']:.1f}" for m in models if m in ps])
     text += common.markdown_table(["shape"] + [m for m in models], rows)
+    for metric in ("mse", "area"):
+        wins = most_accurate(doc, metric)
+        text += (f"\nMost accurate in {metric} (mean over seeds) on: "
+                 + ", ".join(f"{m} {n}" for m, n in wins.items()) + " of {} shapes\n".format(len(doc["shapes"])))
     return text
 
 
