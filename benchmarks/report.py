@@ -307,7 +307,7 @@ def section_peak(r):
              "AVX512": "AVX-512 FMA (8 lanes)"}
     for k, label in names.items():
         value = f"{r.peak[k]:.1f}" if r.peak[k] == r.peak[k] else "not measured (the CPU lacks it)"
-        peak = ": the machine's peak" if value[0].isdigit() and r.peak[k] == r.best_peak else ""
+        peak = ": the machine's peak" if r.peak[k] == r.best_peak else ""  # never for nan
         L.append(f"| {label}{peak} | {value} |")
     L.append("")
     return L

@@ -497,8 +497,9 @@ def run(out: str, quick: bool = False, shapes: Optional[Sequence[str]] = None, s
             raise ValueError(f"unknown model {m!r}; expected one of {', '.join(MODELS + EXTRA_MODELS)}")
     os.makedirs(out, exist_ok=True)
     plot_shapes = set(shapes[:PLOT_SHAPES]) if plots else set()
-    jobs = [dict(shape=s, model=m, seed=k, settings=settings, out=out, plot=(s in plot_shapes and k == int(first_seed)))
-            for s in shapes for k in range(int(first_seed), int(first_seed) + int(seeds)) for m in models]
+    seed_ids = range(int(first_seed), int(first_seed) + int(seeds))
+    jobs = [dict(shape=s, model=m, seed=k, settings=settings, out=out, plot=(s in plot_shapes and k == seed_ids[0]))
+            for s in shapes for k in seed_ids for m in models]
     fingerprint = code_fingerprint()
     results: List[Optional[Dict[str, Any]]] = [None] * len(jobs)
     if reuse:
@@ -520,8 +521,7 @@ def run(out: str, quick: bool = False, shapes: Optional[Sequence[str]] = None, s
         if pd is not None:
             plot_data.setdefault(r["shape"], {})[r["model"]] = pd
         runs.append(r)
-    summary = common.summarize(runs, METRICS, by="model")
-    per_shape = {s: common.summarize([r for r in runs if r["shape"] == s], METRICS, by="model") for s in shapes}
+    summary, per_shape = _summaries(runs, shapes)
     wall = time.perf_counter() - t0
     doc = {"experiment": NAME, "quick": bool(quick), "backend": backend, "shapes": shapes, "models": list(models),
            "seeds": int(seeds), "first_seed": int(first_seed), "settings": settings,
@@ -541,6 +541,12 @@ def run(out: str, quick: bool = False, shapes: Optional[Sequence[str]] = None, s
     doc["wall_seconds"] = time.perf_counter() - t0
     common.write_json(os.path.join(out, "results.json"), doc)
     return doc
+
+
+def _summaries(runs: Sequence[Dict[str, Any]], shapes: Sequence[str]):
+    """(per model over all shapes and seeds, per shape and model over seeds) of :data:`METRICS`."""
+    return (common.summarize(runs, METRICS, by="model"),
+            {s: common.summarize([r for r in runs if r["shape"] == s], METRICS, by="model") for s in shapes})
 
 
 def merge(out: str, sources: Sequence[Tuple[str, Sequence[str]]]) -> Dict[str, Any]:
@@ -573,11 +579,10 @@ def merge(out: str, sources: Sequence[Tuple[str, Sequence[str]]]) -> Dict[str, A
     grid = {(s, m, k) for s in shapes for m in models for k in seeds}
     if grid != seen:
         raise ValueError(f"the sources do not cover shapes x models x seeds: {len(grid - seen)} job(s) missing")
+    summary, per_shape = _summaries(runs, shapes)
     doc = {"experiment": NAME, "quick": used[0]["quick"], "shapes": shapes, "models": models, "seeds": len(seeds),
            "seed_values": seeds, "settings": used[0]["settings"], "sources": used, "runs": runs,
-           "summary": common.summarize(runs, METRICS, by="model"),
-           "per_shape": {s: common.summarize([r for r in runs if r["shape"] == s], METRICS, by="model")
-                         for s in shapes}}
+           "summary": summary, "per_shape": per_shape}
     os.makedirs(out, exist_ok=True)
     common.write_json(os.path.join(out, "results.json"), doc)
     common.write_text(os.path.join(out, "table.md"), tables(doc))
@@ -617,8 +622,8 @@ def tables(doc: Dict[str, Any]) -> str:
     text += common.markdown_table(["shape"] + [m for m in models], rows)
     for metric in ("mse", "area"):
         wins = most_accurate(doc, metric)
-        text += (f"\nMost accurate in {metric} (mean over seeds) on: "
-                 + ", ".join(f"{m} {n}" for m, n in wins.items()) + " of {} shapes\n".format(len(doc["shapes"])))
+        counts = ", ".join(f"{m} {n}" for m, n in wins.items())
+        text += f"\nMost accurate in {metric} (mean over seeds) on: {counts} of {len(doc['shapes'])} shapes\n"
     return text
 
 
