@@ -86,6 +86,8 @@ void apply_kwargs(liesvf::ControllerParams& p, const py::kwargs& kw) {
       {"damping", [](auto& p, auto v) { p.damping = v.template cast<double>(); }},
       {"singular_threshold", [](auto& p, auto v) { p.singular_threshold = v.template cast<double>(); }},
       {"nullspace_gain", [](auto& p, auto v) { p.nullspace_gain = v.template cast<double>(); }},
+      {"limit_avoidance_gain", [](auto& p, auto v) { p.limit_avoidance_gain = v.template cast<double>(); }},
+      {"limit_avoidance_zone", [](auto& p, auto v) { p.limit_avoidance_zone = v.template cast<double>(); }},
       {"home", [](auto& p, auto v) { p.home = from_optional(py::reinterpret_borrow<py::object>(v), "home"); }},
       {"velocity_limits",
        [](auto& p, auto v) {
@@ -204,6 +206,8 @@ void bind_controller(py::module_& m) {
       .def_readwrite("damping", &liesvf::ControllerParams::damping)
       .def_readwrite("singular_threshold", &liesvf::ControllerParams::singular_threshold)
       .def_readwrite("nullspace_gain", &liesvf::ControllerParams::nullspace_gain)
+      .def_readwrite("limit_avoidance_gain", &liesvf::ControllerParams::limit_avoidance_gain)
+      .def_readwrite("limit_avoidance_zone", &liesvf::ControllerParams::limit_avoidance_zone)
       .def_property(
           "home", [](const liesvf::ControllerParams& p) { return optional_vector(p.home); },
           [](liesvf::ControllerParams& p, const py::object& v) { p.home = from_optional(v, "home"); })

@@ -43,6 +43,7 @@ const char* kUsage = R"(usage: liesvf_run --urdf FILE --base LINK --tip LINK [op
   --csv FILE (liesvf_run.csv)
   --damping L (0.05)  --eps E (0.05)  --nullspace-gain K (0)  --velocity-scale S (1)  --margin M (0.01)
   --max-linear V  --max-angular W    task speed limits
+  --limit-gain K (0)  --limit-zone Z (0.1)   null-space joint-limit repulsion, band = Z x each joint's range
   --lag TAU (0)  --noise STD (0)  --seed N (0)   simulator: actuator lag, measurement noise
 )";
 
@@ -113,7 +114,8 @@ int main(int argc, char** argv) {
     }
     static const char* known[] = {"urdf", "base", "tip", "field", "gain-pos", "gain-rot", "target-q", "target", "q0",
                                   "rate", "seconds", "rt-priority", "csv", "damping", "eps", "nullspace-gain",
-                                  "velocity-scale", "margin", "max-linear", "max-angular", "lag", "noise", "seed"};
+                                  "velocity-scale", "margin", "max-linear", "max-angular", "limit-gain",
+                                  "limit-zone", "lag", "noise", "seed"};
     for (const auto& kv : opt) {
       bool ok = false;
       for (const char* k : known) ok = ok || kv.first == k;
@@ -167,6 +169,8 @@ int main(int argc, char** argv) {
     p.damping = num("damping", p.damping);
     p.singular_threshold = num("eps", p.singular_threshold);
     p.nullspace_gain = num("nullspace-gain", 0.0);
+    p.limit_avoidance_gain = num("limit-gain", 0.0);
+    p.limit_avoidance_zone = num("limit-zone", p.limit_avoidance_zone);
     p.velocity_scale = num("velocity-scale", 1.0);
     p.position_margin = num("margin", 0.01);
     p.max_linear_speed = num("max-linear", p.max_linear_speed);

@@ -227,13 +227,16 @@ def test_bad_parameters(kuka):
     with pytest.raises(TypeError):
         liesvf.VelocityController(kuka.robot, f, no_such_option=1.0)
     for kw in [dict(damping=-1.0), dict(velocity_scale=2.0), dict(period=0.0), dict(home=np.zeros(3)),
-               dict(velocity_limits=np.zeros(7)), dict(position_margin=5.0)]:
+               dict(velocity_limits=np.zeros(7)), dict(position_margin=5.0), dict(limit_avoidance_gain=-1.0),
+               dict(limit_avoidance_zone=0.0), dict(limit_avoidance_zone=0.7)]:
         with pytest.raises(ValueError):
             liesvf.VelocityController(kuka.robot, f, **kw)
     p = liesvf.ControllerParams(damping=0.2, home=np.zeros(7))
     assert p.damping == 0.2 and np.allclose(p.home, 0) and p.velocity_limits is None
-    c = liesvf.VelocityController(kuka.robot, f, p, nullspace_gain=1.0)
+    c = liesvf.VelocityController(kuka.robot, f, p, nullspace_gain=1.0, limit_avoidance_gain=2.0,
+                                  limit_avoidance_zone=0.2)
     assert c.params.damping == 0.2 and c.params.nullspace_gain == 1.0 and c.dof == 7
+    assert c.params.limit_avoidance_gain == 2.0 and c.params.limit_avoidance_zone == 0.2
     with pytest.raises(ValueError):
         control.simulate(kuka.robot, f, np.zeros(6), rate=100.0, seconds=0.1)
     with pytest.raises(ValueError):

@@ -61,6 +61,11 @@ void VelocityController::configure(const Robot& robot, std::shared_ptr<TaskSpace
   require(std::isfinite(params.singular_threshold) && params.singular_threshold > 0.0,
           "singular_threshold must be finite and > 0");
   require(std::isfinite(params.nullspace_gain) && params.nullspace_gain >= 0.0, "nullspace_gain must be finite and >= 0");
+  require(std::isfinite(params.limit_avoidance_gain) && params.limit_avoidance_gain >= 0.0,
+          "limit_avoidance_gain must be finite and >= 0");
+  require(std::isfinite(params.limit_avoidance_zone) && params.limit_avoidance_zone > 0.0 &&
+              params.limit_avoidance_zone <= 0.5,
+          "limit_avoidance_zone must be in (0, 0.5]");
   require(std::isfinite(params.velocity_scale) && params.velocity_scale > 0.0 && params.velocity_scale <= 1.0,
           "velocity_scale must be in (0, 1]");
   require(std::isfinite(params.position_margin) && params.position_margin >= 0.0,
@@ -87,9 +92,16 @@ void VelocityController::configure(const Robot& robot, std::shared_ptr<TaskSpace
   lo_ = lim.lower.array() + params.position_margin;
   hi_ = lim.upper.array() - params.position_margin;
   home_.resize(n);
+  band_lo_.resize(n);
+  band_hi_.resize(n);
   for (int i = 0; i < n; ++i) {
     require(lo_(i) <= hi_(i) || !std::isfinite(lim.upper(i) - lim.lower(i)),
             "position_margin leaves no room between the limits of joint " + robot.joint_names()[i]);
+    // The repulsion's band edges; a joint without two finite limits gets none (r_i = 0 for every q).
+    const double band = params.limit_avoidance_zone * (hi_(i) - lo_(i));
+    const bool banded = std::isfinite(band);
+    band_lo_(i) = banded ? lo_(i) + band : -std::numeric_limits<double>::infinity();
+    band_hi_(i) = banded ? hi_(i) - band : std::numeric_limits<double>::infinity();
     if (params.home.size()) {
       home_(i) = params.home(i);
     } else {
@@ -166,8 +178,12 @@ void VelocityController::apply_pinv(const Vector6d& x, JointVector& out) noexcep
 
 void VelocityController::solve(const Eigen::Ref<const Eigen::VectorXd>& q) noexcept {
   apply_pinv(twist_, qdot_);
-  if (params_.nullspace_gain > 0.0) {
-    for (int i = 0; i < n_; ++i) z_(i) = locked_(i) ? 0.0 : params_.nullspace_gain * (home_(i) - q(i));
+  if (params_.nullspace_gain > 0.0 || params_.limit_avoidance_gain > 0.0) {
+    for (int i = 0; i < n_; ++i) {
+      const double repulsion = std::max(0.0, band_lo_(i) - q(i)) - std::max(0.0, q(i) - band_hi_(i));
+      z_(i) = locked_(i) ? 0.0
+                         : params_.nullspace_gain * (home_(i) - q(i)) + params_.limit_avoidance_gain * repulsion;
+    }
     const Vector6d Jz = J_ * z_;
     apply_pinv(Jz, tmp_n_);
     qdot_ += z_ - tmp_n_;

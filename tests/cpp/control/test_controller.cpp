@@ -269,6 +269,18 @@ TEST(VelocityController, PlanarArmStructuralRankDeficiencyDoesNotDampTheTask) {
   EXPECT_LT(s.ctrl.min_singular_value(), 1e-9);
 }
 
+// With a task twist (target != FK(q)), the null-space terms of p change the command but not its task velocity:
+// J qdot equals that of the controller with default params (no null-space terms).
+void expect_null_space_only(const Robot& r, const Vec& q, const Mat4& target, const ControllerParams& p) {
+  Rig with(r, target, p);
+  Rig without(r, target, ControllerParams{});
+  ASSERT_TRUE(with.ctrl.update(q, 0.0));
+  ASSERT_TRUE(without.ctrl.update(q, 0.0));
+  const Jac J = r.jacobian(q);
+  EXPECT_LT((J * with.ctrl.command() - J * without.ctrl.command()).norm(), 1e-9);
+  EXPECT_GT((with.ctrl.command() - without.ctrl.command()).norm(), 1e-3);
+}
+
 TEST(VelocityController, NullSpaceTermLeavesTheTaskAlone) {
   const Robot r = kuka();
   ControllerParams p;
@@ -287,13 +299,58 @@ TEST(VelocityController, NullSpaceTermLeavesTheTaskAlone) {
   Vec qt = q;
   qt(1) += 0.2;
   qt(4) -= 0.3;
-  Rig with(r, r.fk(qt), p);
-  ControllerParams p0;
-  Rig without(r, r.fk(qt), p0);
-  ASSERT_TRUE(with.ctrl.update(q, 0.0));
-  ASSERT_TRUE(without.ctrl.update(q, 0.0));
-  EXPECT_LT((J * with.ctrl.command() - J * without.ctrl.command()).norm(), 1e-9);
-  EXPECT_GT((with.ctrl.command() - without.ctrl.command()).norm(), 1e-3);
+  expect_null_space_only(r, q, r.fk(qt), p);
+}
+
+TEST(VelocityController, LimitAvoidancePushesOutOfTheBandAndLeavesTheTaskAlone) {
+  // At the target (zero task twist) the command is N r(q) k_lim: a joint inside the band near its upper limit is
+  // driven back, the task velocity stays zero, and outside every band the term is exactly zero.
+  const Robot r = kuka();
+  const auto& L = r.limits();
+  ControllerParams p;
+  p.limit_avoidance_gain = 3.0;
+  p.limit_avoidance_zone = 0.1;
+  Vec q = kuka_goal();
+  Rig clear(r, r.fk(q), p);
+  ASSERT_TRUE(clear.ctrl.update(q, 0.0));
+  EXPECT_LT(clear.ctrl.command().norm(), 1e-12);  // kuka_goal lies outside every band
+  const int j = 2;  // the upper-arm roll takes part in the self-motion (the elbow, joint 3, does not)
+  q(j) = L.upper(j) - 0.02 * (L.upper(j) - L.lower(j));   // 2 % of the range from the limit: in the 10 % band
+  Rig near(r, r.fk(q), p);
+  ASSERT_TRUE(near.ctrl.update(q, 0.0));
+  const Jac J = r.jacobian(q);
+  EXPECT_LT((J * near.ctrl.command()).norm(), 1e-9);
+  Vec push = Vec::Zero(7);
+  push(j) = p.limit_avoidance_gain * -(q(j) - (L.upper(j) - 0.1 * (L.upper(j) - L.lower(j))));
+  EXPECT_GT(near.ctrl.command().dot(push), 0.0);       // z^T N z > 0 for this redundant arm
+  EXPECT_LT(near.ctrl.command()(j), 0.0);              // joint j moves away from its upper limit
+  // The same with a task twist: the task velocity equals that without the term.
+  Vec qt = kuka_goal();
+  qt(1) += 0.2;
+  expect_null_space_only(r, q, r.fk(qt), p);
+}
+
+TEST(ClosedLoop, LimitAvoidanceKeepsThePlanarArmOutOfItsBands) {
+  // From rest in a band at the target pose the null-space repulsion alone (zero task twist) walks the joint back
+  // toward the band's edge (the gap decays like exp(-k_lim N_jj t)), and the tool stays put.
+  const Robot r = planar();
+  const auto& L = r.limits();
+  Vec q = planar_goal();
+  q(2) = L.lower(2) + 0.03 * (L.upper(2) - L.lower(2));
+  ControllerParams p;
+  p.limit_avoidance_gain = 2.0;
+  p.period = 0.01;
+  Rig s(r, r.fk(q), p);
+  const Mat4 start = r.fk(q);
+  for (int k = 0; k < 600; ++k) {
+    ASSERT_TRUE(s.ctrl.update(q, 0.01 * k));
+    q += 0.01 * s.ctrl.command();
+  }
+  const double edge = L.lower(2) + 0.1 * (L.upper(2) - L.lower(2));
+  const double gap0 = edge - (L.lower(2) + 0.03 * (L.upper(2) - L.lower(2)));
+  EXPECT_LT(edge - q(2), 0.2 * gap0);
+  EXPECT_LT(pos_err(r.fk(q), start), 1e-3);
+  EXPECT_LT(rot_err(r.fk(q), start), 1e-3);
 }
 
 TEST(VelocityController, TaskSpeedLimitKeepsDirection) {
@@ -632,6 +689,10 @@ TEST(Faults, UnconfiguredAndBadParams) {
   EXPECT_THROW(bad([](ControllerParams& p) { p.period = 0; }), liesvf::DomainError);
   EXPECT_THROW(bad([](ControllerParams& p) { p.state_timeout = std::nan(""); }), liesvf::DomainError);
   EXPECT_THROW(bad([](ControllerParams& p) { p.position_margin = 3.0; }), liesvf::DomainError);
+  EXPECT_THROW(bad([](ControllerParams& p) { p.limit_avoidance_gain = -1; }), liesvf::DomainError);
+  EXPECT_THROW(bad([](ControllerParams& p) { p.limit_avoidance_zone = 0; }), liesvf::DomainError);
+  EXPECT_THROW(bad([](ControllerParams& p) { p.limit_avoidance_zone = 0.6; }), liesvf::DomainError);
+  EXPECT_THROW(bad([](ControllerParams& p) { p.limit_avoidance_gain = std::nan(""); }), liesvf::DomainError);
   EXPECT_THROW(bad([](ControllerParams& p) { p.home = Vec::Zero(3); }), liesvf::ShapeError);
   EXPECT_THROW(bad([](ControllerParams& p) { p.velocity_limits = Vec::Zero(7); }), liesvf::DomainError);
   EXPECT_FALSE(c.configured());
@@ -646,6 +707,7 @@ TEST(RealTime, UpdateAllocatesNothing) {
   const auto& L = r.limits();
   ControllerParams p;
   p.nullspace_gain = 1.0;
+  p.limit_avoidance_gain = 1.0;  // the random q below visit the bands
   p.position_margin = 0.01;
   p.max_linear_speed = 0.2;
   auto field = std::make_shared<LogLinearField>(2.0, 2.0, r.fk(kuka_goal()));

@@ -14,7 +14,14 @@
 // lambda_max)). It is a smooth matrix function of J J^T (continuous at sigma = eps), and structurally missing
 // directions (a planar arm's z, roll, pitch: sigma = 0) contribute nothing instead of damping the whole task.
 //
-// Null space: qdot += z - J^+ J z, z = k_null (q_home - q) (N = I - J^+ J, exact when undamped).
+// Null space: qdot += z - J^+ J z (N = I - J^+ J, exact when undamped), z = k_null (q_home - q) + k_lim r(q), where
+//   r_i(q) = max(0, lo_i + b_i - q_i) - max(0, q_i - (hi_i - b_i)),  b_i = zone (hi_i - lo_i)
+// pushes a joint back out of the band of width b_i inside each of its limits (lo/hi: the limits minus the margin;
+// joints without finite limits: r_i = 0). The task-space controller alone can steer a redundant arm into its
+// limits, where the locking of step 1 below leaves it too few joints to finish the task (the planar arm of the
+// SE(2) peg experiment, docs/results.md); the repulsion uses the redundancy to keep joints clear of them (on that
+// arm it did not remove the folds, which the tool's path causes: measured there). Both terms are continuous and
+// Lipschitz in q.
 //
 // Limits, in this order, after the inverse:
 //  1. a joint whose command (at most its speed limit) would take it to or past a position limit (minus the
@@ -70,6 +77,10 @@ struct ControllerParams {
   double singular_threshold = 0.05;
   /// Null-space gain [1/s]; 0 disables the null-space term.
   double nullspace_gain = 0.0;
+  /// Null-space joint-limit repulsion gain [1/s] (k_lim above); 0 disables it.
+  double limit_avoidance_gain = 0.0;
+  /// Width of the repelling band inside each limit, as a fraction of the joint's range, in (0, 0.5].
+  double limit_avoidance_zone = 0.1;
   /// Home posture for the null-space term; empty: the mid-point of each joint's limits (0 if unlimited).
   Eigen::VectorXd home;
   /// Joint speed limits [rad/s or m/s] before scaling; empty: the URDF limits. Entries may be +inf.
@@ -154,6 +165,7 @@ class VelocityController {
   ControllerParams params_;
   JointLimits limits_;
   Eigen::VectorXd vel_limit_, home_, lo_, hi_;  // lo_/hi_: position limits with the margin
+  Eigen::VectorXd band_lo_, band_hi_;            // the limit repulsion's band edges (lo + b, hi - b; +-inf: none)
   std::shared_ptr<TaskSpaceField> field_;
   std::unique_ptr<Kinematics> kin_;
   RealtimeBuffer<StampedPose> target_buffer_;
