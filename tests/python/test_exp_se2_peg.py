@@ -30,6 +30,7 @@ def test_joint_points_match_pinocchio(repo_dir, rng):
     lim = E.planar_robot().joint_limits
     np.testing.assert_allclose(lim.lower, E.Q_LOWER)
     np.testing.assert_allclose(lim.upper, E.Q_UPPER)
+    np.testing.assert_allclose(lim.velocity, E.JOINT_SPEED_LIMIT)
 
 
 def test_collision_matches_shapely(rng):
@@ -224,3 +225,37 @@ def test_validation_starts_are_disjoint_from_the_evaluation_starts_and_tune_pick
     assert "validation starts" in (tmp_path / "tuning.md").read_text()
     with pytest.raises(ValueError, match="split"):
         E.run_job("prior", 0, 10, 100, 2, 1, 1.0, 50.0, str(tmp_path), split="test")
+
+
+def test_planar_jacobian_matches_central_differences(rng):
+    for q in rng.uniform(E.Q_LOWER, E.Q_UPPER, size=(10, 5)):
+        h, num = 1e-6, np.zeros((3, 5))
+        for k in range(5):
+            dq = np.zeros(5)
+            dq[k] = h
+            d = E.tool_se2(q + dq) - E.tool_se2(q - dq)
+            d[2] = np.angle(np.exp(1j * d[2]))
+            num[:, k] = d / (2 * h)
+        np.testing.assert_allclose(E.planar_jacobian(q), num, atol=1e-8)
+
+
+def test_box_ls_reference_respects_the_limits_and_tracks_the_prior():
+    """The diagnostic's bound-constrained solve: never past a joint limit, and from a start the C++ controller
+    finishes, it also ends in the hole."""
+    prior = E.prior_field(E.goal_pose())
+    q0 = E.evaluation_starts(1)[0]
+    q = E.box_ls_rollout(prior.double().eval(), q0, rate=50.0, seconds=12.0)
+    assert np.all(q >= E.Q_LOWER - 1e-12) and np.all(q <= E.Q_UPPER + 1e-12)
+    assert E.evaluate_runs([q])[0]["reached"]
+
+
+def test_folds_diagnostic(tmp_path):
+    res = E.folds(str(tmp_path), n_starts=3, train_steps=5, seconds=2.0)
+    pairs = {(r["field"], r["controller"]) for r in res["rows"]}
+    assert pairs >= {("prior", "DLS + locking"), ("ours", "DLS + locking"),
+                     ("ours", "DLS + locking, limit gain 5, zone 0.3")}
+    assert len(res["rows"]) == 2 * len(E.FOLD_VARIANTS)
+    for r in res["rows"]:
+        assert len(r["unreached"]) == len(r["unreached_joints_at_limit"]) and 0 <= r["success"] <= r["reached"] <= 1
+        assert set(res["never_reached"]) <= set(r["unreached"])
+    assert json.loads((tmp_path / "folds.json").read_text())["never_reached"] == res["never_reached"]

@@ -3,7 +3,8 @@
 a wall; success rate from random collision-free starts vs the amount of training data.
 
 ``liesvf experiment se2-peg [--quick] [--seeds N] [--backend local|ray] [--out DIR] [--plan]``
-(``python -m liesvf.experiments.se2_peg plan --n N`` plans and caches N demonstrations explicitly)
+(``python -m liesvf.experiments.se2_peg plan --n N`` plans and caches N demonstrations explicitly; ``... tune``
+chooses the hyper-parameters on validation starts; ``... folds`` is the folded-arm diagnostic, :func:`folds`)
 
 Scene (urdf/planar5_robot.urdf, urdf/planar_wall_with_hole.urdf, all in the base frame's x-y plane):
 - The arm: 5 revolute joints about z, links 0.54, 0.48, 0.48, 0.48 m and the tool 0.28 m (joint 5 -> link_ee);
@@ -80,6 +81,7 @@ LINKS = np.array([0.54, 0.48, 0.48, 0.48, 0.28])           # m, joint i -> joint
 RADII = np.array([0.04, 0.04, 0.04, 0.04, 0.03])           # m, capsule radius per link
 Q_LOWER = np.array([-2.9670597283903604] + [-2.0943951023931953] * 4)
 Q_UPPER = -Q_LOWER
+JOINT_SPEED_LIMIT = 2.35619449019   # rad/s, every joint's URDF limit (the rollouts that bypass the controller)
 #: Axis-aligned boxes [x_lo, y_lo, x_hi, y_hi] (m): the back wall and the two pieces around the hole.
 BOXES = np.array([[1.6, -2.0, 2.0, 2.0],
                   [1.315, -2.0, 1.585, -0.1],
@@ -650,7 +652,7 @@ def joint_space_rollout(model: nn.Module, q0: np.ndarray, rate: float, seconds: 
     command scaled down when a joint would exceed 2.356 rad/s, as the controller does) and joint limits clamped."""
     dt = 1.0 / rate
     rows = int(round(seconds * rate)) + 1
-    vmax = 2.35619449019
+    vmax = JOINT_SPEED_LIMIT
     q = np.array(q0, float)
     out = np.empty((rows, len(q), 5))
     for k in range(rows):
@@ -691,6 +693,15 @@ def ours_field(target: np.ndarray, flow: Optional[str] = None, latent: Optional[
     return StableVectorField("SE2", target=target, bounds=BOUNDS, hidden=32, flow=flow, **latent)
 
 
+def prior_field(target: np.ndarray, latent: Optional[dict] = None):
+    """The ``prior`` ablation: ours without the demonstrations. gamma ~ 1e-17 makes the flow the identity, so the
+    field is the latent dynamics ``latent`` (default LATENT["prior"]) alone, kappa = v = 1: a hand-made field."""
+    m = ours_field(target, flow="euler", latent=LATENT["prior"] if latent is None else latent)
+    with torch.no_grad():
+        m.gamma_logit.fill_(-40.0)
+    return m
+
+
 def run_job(model: str, seed: int, percent: float, n_demos: int, n_starts: int, train_steps: int, seconds: float,
             rate: float, out: str, cache: Optional[str] = None, plot_every: int = 5, split: str = "evaluation",
             latent: Optional[dict] = None) -> dict:
@@ -712,11 +723,7 @@ def run_job(model: str, seed: int, percent: float, n_demos: int, n_starts: int, 
         info["latent"] = {k_: list(v) if isinstance(v, tuple) else v for k_, v in latent.items()}
     t0 = time.perf_counter()
     if model == "prior":
-        # ablation: ours without the demonstrations: gamma ~ 1e-17 makes the flow the identity, so the field is
-        # the latent dynamics alone (kappa = v = 1), a hand-made field
-        m = ours_field(target, flow="euler", latent=latent)
-        with torch.no_grad():
-            m.gamma_logit.fill_(-40.0)
+        m = prior_field(target, latent)
         info.update(train_seconds=0.0)
     elif model in ("ours", "inn"):
         from ..train import fit
@@ -996,9 +1003,112 @@ def tune(out: str, models: Sequence[str] = ("ours", "inn", "prior"), candidates:
     return result
 
 
+# ----------------------------------------------------------------------------------------------------------------
+# the folds: why the prior's and ours' reach stops near 90 %
+#: Controller variants of :func:`folds`: the experiment's CONTROLLER, then with the null-space joint-limit
+#: repulsion (ControllerParams.limit_avoidance_gain / _zone) at a few strengths.
+FOLD_VARIANTS = [{}] + [{"limit_avoidance_gain": g, "limit_avoidance_zone": z} for g in (1.0, 5.0) for z in (0.1, 0.3)]
+FOLD_TOLERANCE = 0.02   # rad: a joint this close to a limit at the end counts as "at its limit"
+
+
+def planar_jacobian(q: np.ndarray) -> np.ndarray:
+    """``(3, 5)``: d(x, y, yaw) / dq of the tool point (column k: the tool point's offset from joint k turned by
+    90 degrees, and 1 for the yaw)."""
+    pts = joint_points(q)
+    d = pts[-1] - pts[:5]
+    return np.stack([-d[:, 1], d[:, 0], np.ones(5)])
+
+
+def box_ls_rollout(model: nn.Module, q0: np.ndarray, rate: float, seconds: float, eps: float = 1e-3) -> np.ndarray:
+    """``q [rows, 5]`` under a reference controller that cannot lock a joint: each period the joint velocity
+    minimises ``|J q_dot - v|^2 + eps |q_dot - z|^2`` (v: the SE(2) field's twist at the tool, z: the experiment's
+    null-space pull to GOAL_Q) subject to the speed limits and to no joint crossing its limit within the period,
+    a bound-constrained least-squares problem (scipy's lsq_linear). Slow (~5 s per start); a diagnostic only."""
+    from scipy.optimize import lsq_linear
+
+    h, vmax, home = 1.0 / rate, JOINT_SPEED_LIMIT, _goal_q()
+    q = np.array(q0, float)
+    out = [q.copy()]
+    for _ in range(int(round(seconds * rate))):
+        with torch.no_grad():
+            v = model(torch.as_tensor(se2_matrix(tool_se2(q))[None], dtype=torch.float64)).numpy()[0]
+        lo = np.minimum(0.0, np.maximum(-vmax, (Q_LOWER - q) / h))
+        hi = np.maximum(0.0, np.minimum(vmax, (Q_UPPER - q) / h))
+        a = np.vstack([planar_jacobian(q), math.sqrt(eps) * np.eye(5)])
+        b = np.concatenate([v, math.sqrt(eps) * CONTROLLER["nullspace_gain"] * (home - q)])
+        q = np.clip(q + h * lsq_linear(a, b, bounds=(lo, hi)).x, Q_LOWER, Q_UPPER)
+        out.append(q.copy())
+    return np.asarray(out)
+
+
+def folds(out: str, n_starts: int = 100, train_steps: int = SETTINGS["full"]["train_steps"],
+          seconds: float = SETTINGS["full"]["seconds"], box_ls: bool = False) -> dict:
+    """Which evaluation starts end folded at the joint limits, for the prior and for ours (trained on the 100
+    shipped demonstrations, the experiment's settings), under every FOLD_VARIANTS controller and (``box_ls``)
+    :func:`box_ls_rollout`. A diagnostic: it chooses nothing. Writes ``out/folds.json`` and ``out/folds.md``;
+    returns ``{"rows": [...], "never_reached": [...]}``: per field x controller the success / reach / collision
+    rates and the unreached starts (with how many joints ended within FOLD_TOLERANCE of a limit), and the starts
+    that no combination reached."""
+    from ..control import simulate
+    from ..field import VectorField
+    from ..train import fit
+    from .common import write_json, write_text
+
+    torch.set_num_threads(1)
+    os.makedirs(out, exist_ok=True)
+    rate, starts, target, robot = SETTINGS["full"]["rate"], evaluation_starts(n_starts), goal_pose(), planar_robot()
+    prior = prior_field(target)
+    torch.manual_seed(0)
+    ours = ours_field(target)
+    data = load_demonstrations(100)
+    fit(ours, se2_demonstrations(data["q"], data["dt"]), steps=train_steps, seed=0, progress=False,
+        val_trajectories=[])
+    rows, t0 = [], time.perf_counter()
+    for name, m in (("prior", prior), ("ours", ours)):
+        path = os.path.join(out, f"{name}.safetensors")
+        m.export(path)
+        field = VectorField.load(path)
+        runs = []
+        for v in FOLD_VARIANTS:
+            label = "DLS + locking" + (f", limit gain {v['limit_avoidance_gain']:g}, zone "
+                                       f"{v['limit_avoidance_zone']:g}" if v else "")
+            runs.append((label, [simulate(robot, field.task_field(), q0, rate=rate, seconds=seconds,
+                                          **dict(CONTROLLER, home=_goal_q(), **v))["q"] for q0 in starts]))
+        if box_ls:
+            mm = m.double().eval()
+            runs.append(("box-constrained least squares", [box_ls_rollout(mm, q0, rate, seconds) for q0 in starts]))
+        for label, qs in runs:
+            recs = evaluate_runs(qs)
+            at_limit = [int(np.sum(np.minimum(q[-1] - Q_LOWER, Q_UPPER - q[-1]) < FOLD_TOLERANCE)) for q in qs]
+            rows.append({"field": name, "controller": label,
+                         "success": float(np.mean([r["success"] for r in recs])),
+                         "reached": float(np.mean([r["reached"] for r in recs])),
+                         "collision": float(np.mean([r["collision"] for r in recs])),
+                         "unreached": [i for i, r in enumerate(recs) if not r["reached"]],
+                         "unreached_joints_at_limit": [at_limit[i] for i, r in enumerate(recs) if not r["reached"]]})
+    never = sorted(set.intersection(*(set(r["unreached"]) for r in rows)))
+    lines = [f"# SE(2) peg: folded arms ({n_starts} evaluation starts, {seconds:g} s at {rate:g} Hz)\n",
+             "| field | controller | success | reach | collision | unreached, of which >= 2 joints at a limit |",
+             "|---|---|---|---|---|---|"]
+    for r in rows:
+        folded = sum(k >= 2 for k in r["unreached_joints_at_limit"])
+        lines.append(f"| {r['field']} | {r['controller']} | {100 * r['success']:.0f} % | {100 * r['reached']:.0f} % | "
+                     f"{100 * r['collision']:.0f} % | {len(r['unreached'])}, {folded} |")
+    lines.append(f"\nUnreached by every field and controller: {len(never)} starts {never}. "
+                 f"Wall {time.perf_counter() - t0:.0f} s.")
+    text = "\n".join(lines) + "\n"
+    result = {"rows": rows, "never_reached": never, "n_starts": int(n_starts), "seconds": float(seconds),
+              "train_steps": int(train_steps), "box_ls": bool(box_ls)}
+    write_json(os.path.join(out, "folds.json"), result)
+    write_text(os.path.join(out, "folds.md"), text)
+    print(text)
+    return result
+
+
 def main(argv: Optional[List[str]] = None) -> int:
     """``python -m liesvf.experiments.se2_peg plan --n N --cache PATH``: the explicit planning step;
-    ``... tune --out DIR``: the validation-start choice of the latent dynamics (:func:`tune`)."""
+    ``... tune --out DIR``: the validation-start choice of the latent dynamics (:func:`tune`);
+    ``... folds --out DIR [--box-ls]``: the folded-arm diagnostic (:func:`folds`)."""
     import argparse
 
     p = argparse.ArgumentParser(prog="python -m liesvf.experiments.se2_peg")
@@ -1011,10 +1121,17 @@ def main(argv: Optional[List[str]] = None) -> int:
     tu.add_argument("--out", default="out/se2-peg-tune")
     tu.add_argument("--starts", type=int, default=VALIDATION_STARTS)
     tu.add_argument("--workers", type=int)
+    fo = sub.add_parser("folds", help="which evaluation starts end folded at the joint limits, per controller")
+    fo.add_argument("--out", default="out/se2-peg-folds")
+    fo.add_argument("--starts", type=int, default=100)
+    fo.add_argument("--box-ls", action="store_true", help="also the bound-constrained least-squares reference (slow)")
     args = p.parse_args(argv)
     logging.basicConfig(level=logging.WARNING, format="%(message)s")
     if args.command == "tune":
         tune(args.out, n_starts=args.starts, workers=args.workers)
+        return 0
+    if args.command == "folds":
+        folds(args.out, n_starts=args.starts, box_ls=args.box_ls)
         return 0
     path = args.cache or default_cache(args.n)
     planned = plan_demonstrations(args.n, seed=args.seed)
