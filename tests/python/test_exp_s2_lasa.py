@@ -230,4 +230,12 @@ def test_merge_combines_sources_and_counts_wins_on_the_mean_over_seeds(tmp_path)
         E.merge(str(tmp_path / "bad"), [(a, ["ours", "rff"]), (b, ["ours"])])
     with pytest.raises(ValueError, match="has no runs"):
         E.merge(str(tmp_path / "bad"), [(a, ["affine"])])
+    # a subset of the shapes: an incomplete grid (b's affine lacks seed 0) becomes complete without the missing jobs
+    c = _results_file(tmp_path / "c.json", ["ours", "rff"], [1], shapes=("Worm",))
+    part = E.merge(str(tmp_path / "part"), [(a, ["ours", "rff"]), (c, ["ours", "rff"])], shapes=["Worm"])
+    assert part["shapes"] == ["Worm"] and part["seed_values"] == [0, 1] and len(part["runs"]) == 4
+    with pytest.raises(ValueError, match="missing"):
+        E.merge(str(tmp_path / "bad"), [(a, ["ours", "rff"]), (c, ["ours", "rff"])])
+    with pytest.raises(ValueError, match="no source has runs of Snake"):
+        E.merge(str(tmp_path / "bad"), [(a, ["ours"])], shapes=["Worm", "Snake"])
     assert not os.path.exists(tmp_path / "bad")

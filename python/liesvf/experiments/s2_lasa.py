@@ -549,12 +549,15 @@ def _summaries(runs: Sequence[Dict[str, Any]], shapes: Sequence[str]):
             {s: common.summarize([r for r in runs if r["shape"] == s], METRICS, by="model") for s in shapes})
 
 
-def merge(out: str, sources: Sequence[Tuple[str, Sequence[str]]]) -> Dict[str, Any]:
+def merge(out: str, sources: Sequence[Tuple[str, Sequence[str]]],
+          shapes: Optional[Sequence[str]] = None) -> Dict[str, Any]:
     """Combine finished runs into one ``out/results.json`` and ``out/table.md``, e.g. seeds run at different times.
 
     ``sources``: ``(path of a results.json, models to take from it)`` pairs. Each (shape, model, seed) may come from
-    one source only (a ValueError otherwise), and every model must have the same shapes and seeds. The document
-    keeps each source's path, models and settings; its ``settings`` are the first source's."""
+    one source only (a ValueError otherwise), and every model must have the same shapes and seeds. ``shapes``:
+    take only these shapes' runs (a table over a subset, e.g. the shapes whose every job has finished; a shape
+    no source has is a ValueError). The document keeps each source's path, models and settings; its ``settings``
+    are the first source's."""
     runs: List[Dict[str, Any]] = []
     seen = set()
     used = []
@@ -565,7 +568,7 @@ def merge(out: str, sources: Sequence[Tuple[str, Sequence[str]]]) -> Dict[str, A
         if missing:
             raise ValueError(f"{path} has no runs of {', '.join(missing)} (it has {', '.join(doc['models'])})")
         for r in doc["runs"]:
-            if r["model"] not in take:
+            if r["model"] not in take or (shapes is not None and r["shape"] not in shapes):
                 continue
             key = (r["shape"], r["model"], int(r["seed"]))
             if key in seen:
@@ -574,7 +577,10 @@ def merge(out: str, sources: Sequence[Tuple[str, Sequence[str]]]) -> Dict[str, A
             runs.append(r)
         used.append({"path": path, "models": list(take), "settings": doc["settings"], "quick": doc["quick"]})
     models = list(dict.fromkeys(r["model"] for r in runs))
-    shapes = list(dict.fromkeys(r["shape"] for r in runs))
+    found = list(dict.fromkeys(r["shape"] for r in runs))
+    if shapes is not None and set(shapes) - set(found):
+        raise ValueError(f"no source has runs of {', '.join(sorted(set(shapes) - set(found)))}")
+    shapes = found
     seeds = sorted({int(r["seed"]) for r in runs})
     grid = {(s, m, k) for s in shapes for m in models for k in seeds}
     if grid != seen:
