@@ -259,3 +259,57 @@ def test_folds_diagnostic(tmp_path):
         assert len(r["unreached"]) == len(r["unreached_joints_at_limit"]) and 0 <= r["success"] <= r["reached"] <= 1
         assert set(res["never_reached"]) <= set(r["unreached"])
     assert json.loads((tmp_path / "folds.json").read_text())["never_reached"] == res["never_reached"]
+
+
+def test_yaw_winding_is_the_joint_sum_relative_to_the_goal(rng):
+    g = E._goal_q()
+    assert E.yaw_winding(g) == 0.0 and not E.wrapped(g)
+    q = rng.uniform(E.Q_LOWER, E.Q_UPPER, size=(50, 5))
+    w = E.yaw_winding(q)
+    assert w.shape == (50,)
+    # the winding is the tool's yaw relative to the goal, up to whole turns
+    rel = np.array([E.tool_se2(x)[2] for x in q]) - E.tool_se2(g)[2]
+    np.testing.assert_allclose(np.angle(np.exp(1j * (w - rel))), 0.0, atol=1e-12)
+    np.testing.assert_array_equal(E.wrapped(q), np.abs(w) > np.pi)
+
+
+def test_a_field_of_the_chart_leaves_a_wrapped_arm_one_turn_off(tmp_path):
+    """From a wrapped start the prior and a (briefly trained) ours turn the tool by less than pi: the arm ends a
+    whole turn from the goal posture, short of the hole; the per-start RRT plan tracked by the same controller
+    unwinds it and succeeds."""
+    starts = E.evaluation_starts(3)
+    assert E.wrapped(starts[2]) and not E.wrapped(starts[0])
+    prior = E.prior_field(E.goal_pose())
+    torch.manual_seed(0)
+    ours = E.ours_field(E.goal_pose())
+    data = E.load_demonstrations(100)
+    from liesvf.train import fit
+
+    fit(ours, E.se2_demonstrations(data["q"][:10], data["dt"]), steps=20, seed=0, progress=False,
+        val_trajectories=[])
+    for name, m in (("prior", prior), ("ours", ours)):
+        m.export(str(tmp_path / f"{name}.safetensors"))
+        field = liesvf.VectorField.load(str(tmp_path / f"{name}.safetensors"))
+        q = simulate(E.planar_robot(), field.task_field(), starts[2], rate=50.0, seconds=12.0,
+                     **dict(E.CONTROLLER, home=E._goal_q()))["q"]
+        rel = np.angle(np.exp(1j * E.yaw_winding(q)))
+        assert np.all(np.abs(np.diff(rel)) < 1.0)                  # never crosses the cut at +-pi
+        assert abs(abs(E.yaw_winding(q[-1])) - 2 * np.pi) < 0.5 and not E.evaluate_runs([q])[0]["reached"]
+    q = E.track_plan(starts[2])
+    assert q is not None and E.evaluate_runs([q])[0]["success"] and abs(E.yaw_winding(q[-1])) < 0.1
+
+
+def test_folded_reach_gap_is_a_real_bound():
+    assert E.folded_reach_gap(0, restarts=10) < 1e-3      # the optimiser finds the goal itself at zero turns
+    assert E.folded_reach_gap(1, restarts=30) > 0.6 and E.folded_reach_gap(-1, restarts=30) > 0.6
+
+
+def test_winding_diagnostic(tmp_path):
+    recs = [{"model": m, "percent": 10.0, "index": i, "reached": i != 2, "success": i == 0} for m in ("ours", "prior")
+            for i in range(3)]
+    (tmp_path / "results.json").write_text(json.dumps({"records": recs}))
+    res = E.winding(str(tmp_path / "w"), n_starts=3, results=str(tmp_path / "results.json"), restarts=5)
+    assert res["wrapped"] == [1, 2] and len(res["tracked_plan"]) == 3 and res["folded_reach_gap_m"] > 0.6
+    row = [r for r in res["by_model"] if r["model"] == "ours"][0]
+    assert (row["wrapped"], row["wrapped_reached"], row["others_reached"], row["others_success"]) == (2, 1, 1, 1)
+    assert json.loads((tmp_path / "w" / "winding.json").read_text())["wrapped"] == [1, 2]

@@ -4,7 +4,8 @@ a wall; success rate from random collision-free starts vs the amount of training
 
 ``liesvf experiment se2-peg [--quick] [--seeds N] [--backend local|ray] [--out DIR] [--plan]``
 (``python -m liesvf.experiments.se2_peg plan --n N`` plans and caches N demonstrations explicitly; ``... tune``
-chooses the hyper-parameters on validation starts; ``... folds`` is the folded-arm diagnostic, :func:`folds`)
+chooses the hyper-parameters on validation starts; ``... folds`` and ``... winding`` are the folded-arm
+diagnostics, :func:`folds` and :func:`winding`)
 
 Scene (urdf/planar5_robot.urdf, urdf/planar_wall_with_hole.urdf, all in the base frame's x-y plane):
 - The arm: 5 revolute joints about z, links 0.54, 0.48, 0.48, 0.48 m and the tool 0.28 m (joint 5 -> link_ee);
@@ -55,7 +56,10 @@ Evaluation: ``n_starts`` random collision-free start configurations (drawn as th
 than APPROACH_MARGIN from the wall, another seed, the same for every model); the arm
 is simulated kinematically for ``seconds`` at ``rate`` Hz (SETTINGS); success = at the end the tool tip is within
 SUCCESS_POSITION of GOAL_TIP and its yaw within SUCCESS_YAW of 0 ("reached"), and no configuration of the run was in collision
-(evaluated at every control step, with the true geometry, no margin).
+(evaluated at every control step, with the true geometry, no margin). A start whose arm is wound more than half
+a turn from GOAL_Q (:func:`wrapped`: 10 of the 100 evaluation starts) is out of reach of every field of the SE(2)
+chart, whatever its flow or data: such a field never turns the tool through the cut at yaw = +-pi, so the arm ends
+a whole turn off (:func:`winding`, docs/results.md).
 
 Writes ``out/results.json``, ``out/results.md`` and PNG plots (success vs data, tool paths).
 """
@@ -1105,10 +1109,129 @@ def folds(out: str, n_starts: int = 100, train_steps: int = SETTINGS["full"]["tr
     return result
 
 
+
+# ----------------------------------------------------------------------------------------------------------------
+# the winding: why no field that stays in the SE(2) chart reaches some starts, whatever its flow or data
+def yaw_winding(q: np.ndarray) -> np.ndarray:
+    """``[...]`` from ``q [..., 5]``: the sum of the joint angles minus GOAL_Q's, i.e. the tool's yaw relative to
+    the goal, unwrapped by the arm (for this planar arm the tool's yaw is the sum of the joint angles)."""
+    return np.asarray(q, float).sum(-1) - float(_goal_q().sum())
+
+
+def wrapped(q: np.ndarray) -> np.ndarray:
+    """``[...]`` bool: the arm is wound more than half a turn from the goal posture (``|yaw_winding| > pi``).
+
+    Every field of the SE(2) chart at the goal (ours, any flow; the prior) keeps the tool's relative yaw in
+    (-pi, pi) and never crosses the cut at pi (the flow is a diffeomorphism of the chart that fixes its
+    boundary). So the tool turns by ``yaw0 - 2 pi k`` with ``|yaw0| < pi``, and the arm's joint sum ends
+    ``2 pi k`` (k != 0) away from GOAL_Q's; such an arm cannot put the tool into the hole
+    (:func:`folded_reach_gap`)."""
+    return np.abs(yaw_winding(q)) > math.pi
+
+
+def folded_reach_gap(turns: int = 1, restarts: int = 300, seed: int = 0) -> float:
+    """The least distance (m) from the tool tip to GOAL_TIP over configurations within the joint limits whose
+    joint sum is GOAL_Q's + ``2 pi turns`` (so the tool's yaw is the goal's): SLSQP from ``restarts`` random
+    starts (a numerical bound: > 0 means such an arm stops short of the hole)."""
+    from scipy.optimize import minimize
+
+    rng = np.random.default_rng(seed)
+    total = float(_goal_q().sum()) + 2.0 * math.pi * turns
+    best = math.inf
+    for _ in range(restarts):
+        r = minimize(lambda q: float(np.sum((tool_se2(q)[:2] - GOAL_TIP) ** 2)), rng.uniform(Q_LOWER, Q_UPPER),
+                     constraints=[{"type": "eq", "fun": lambda q: q.sum() - total}],
+                     bounds=list(zip(Q_LOWER, Q_UPPER)), method="SLSQP")
+        if r.success and abs(r.x.sum() - total) < 1e-6:
+            best = min(best, math.sqrt(max(r.fun, 0.0)))
+    return best
+
+
+def track_plan(q0: np.ndarray, rate: float = SETTINGS["full"]["rate"], settle: float = 4.0, gain: float = 10.0,
+               attempts: int = 5) -> Optional[np.ndarray]:
+    """``q [rows, 5]`` of a reference that knows the arm: RRT-Connect plans this start's own path (:func:`plan_one`,
+    as a demonstration) and the experiment's controller tracks its tool poses (a LogLinearField, ``gain`` 1/s,
+    whose target moves along the plan every period, then ``settle`` s at the goal); None if no plan was found.
+    Not a field of the tool pose: it shows what the controller does when the tool's path is right."""
+    from .. import LogLinearField
+    from ..control import simulate
+
+    path = None
+    for _ in range(attempts):
+        path = plan_one(q0)
+        if path is not None:
+            break
+    if path is None:
+        return None
+    robot = planar_robot()
+    poses = robot.fk(path)
+    field = LogLinearField(gain, gain, poses[0])
+    out = simulate(robot, field, q0, rate=rate, seconds=len(path) / rate + settle, target=poses[0],
+                   target_changes=[(k / rate, poses[k]) for k in range(len(path))],
+                   **dict(CONTROLLER, home=_goal_q()))
+    return out["q"]
+
+
+def winding(out: str, n_starts: int = 100, results: Optional[str] = None, restarts: int = 300) -> dict:
+    """The winding diagnostic: which evaluation starts are :func:`wrapped`, the :func:`folded_reach_gap` of
+    one turn, the :func:`track_plan` reference from every start, and (``results``: a run's results.json) each
+    model's reached / succeeded counts on the wrapped and the other starts. Chooses nothing. Writes
+    ``out/winding.json`` and ``out/winding.md``."""
+    from .common import write_json, write_text
+
+    torch.set_num_threads(1)
+    os.makedirs(out, exist_ok=True)
+    t0 = time.perf_counter()
+    starts = evaluation_starts(n_starts)
+    wound = [int(i) for i in np.flatnonzero(wrapped(starts))]
+    gap = folded_reach_gap(1, restarts)
+    tracked = []
+    for q0 in starts:
+        q = track_plan(q0)
+        tracked.append(None if q is None else evaluate_runs([q])[0])
+    planned = [r for r in tracked if r is not None]
+    by_model = []
+    if results:
+        import json
+
+        with open(results) as fh:
+            recs = json.load(fh)["records"]
+        for m in dict.fromkeys(r["model"] for r in recs):
+            for pc in sorted({r["percent"] for r in recs if r["model"] == m}):
+                rs = [r for r in recs if r["model"] == m and r["percent"] == pc and r["index"] < n_starts]
+                w = [r for r in rs if r["index"] in wound]
+                o = [r for r in rs if r["index"] not in wound]
+                by_model.append({"model": m, "percent": pc, "wrapped": len(w), "others": len(o),
+                                 "wrapped_reached": sum(r["reached"] for r in w),
+                                 "wrapped_success": sum(r["success"] for r in w),
+                                 "others_reached": sum(r["reached"] for r in o),
+                                 "others_success": sum(r["success"] for r in o)})
+    lines = [f"# SE(2) peg: the arm's winding ({n_starts} evaluation starts)\n",
+             f"Wrapped starts (|sum q - sum q_goal| > pi): {len(wound)} {wound}.",
+             f"Closest the tool tip gets to the goal with the joint sum one turn off: {gap:.3f} m "
+             f"(SLSQP, {restarts} restarts).",
+             f"Tracking each start's own RRT plan with the experiment's controller: {len(planned)} planned, "
+             f"{sum(r['reached'] for r in planned)} reached, {sum(r['success'] for r in planned)} succeeded "
+             f"(wrapped: {sum(bool(tracked[i] and tracked[i]['success']) for i in wound)} of {len(wound)} succeeded)."]
+    if by_model:
+        lines += ["", "| model | data | wrapped: reached, succeeded | others: reached, succeeded |", "|---|---|---|---|"]
+        lines += [f"| {r['model']} | {r['percent']:g} % | {r['wrapped_reached']}, {r['wrapped_success']} of "
+                  f"{r['wrapped']} | {r['others_reached']}, {r['others_success']} of {r['others']} |" for r in by_model]
+    lines.append(f"\nWall {time.perf_counter() - t0:.0f} s.")
+    text = "\n".join(lines) + "\n"
+    result = {"n_starts": int(n_starts), "wrapped": wound, "winding": [float(v) for v in yaw_winding(starts)],
+              "folded_reach_gap_m": float(gap), "restarts": int(restarts), "tracked_plan": tracked,
+              "by_model": by_model, "results": results}
+    write_json(os.path.join(out, "winding.json"), result)
+    write_text(os.path.join(out, "winding.md"), text)
+    print(text)
+    return result
+
 def main(argv: Optional[List[str]] = None) -> int:
     """``python -m liesvf.experiments.se2_peg plan --n N --cache PATH``: the explicit planning step;
     ``... tune --out DIR``: the validation-start choice of the latent dynamics (:func:`tune`);
-    ``... folds --out DIR [--box-ls]``: the folded-arm diagnostic (:func:`folds`)."""
+    ``... folds --out DIR [--box-ls]``: the folded-arm diagnostic (:func:`folds`);
+    ``... winding --out DIR [--results PATH]``: the winding diagnostic (:func:`winding`)."""
     import argparse
 
     p = argparse.ArgumentParser(prog="python -m liesvf.experiments.se2_peg")
@@ -1125,6 +1248,10 @@ def main(argv: Optional[List[str]] = None) -> int:
     fo.add_argument("--out", default="out/se2-peg-folds")
     fo.add_argument("--starts", type=int, default=100)
     fo.add_argument("--box-ls", action="store_true", help="also the bound-constrained least-squares reference (slow)")
+    wi = sub.add_parser("winding", help="the starts no field of the SE(2) chart can reach: the arm's winding")
+    wi.add_argument("--out", default="out/se2-peg-winding")
+    wi.add_argument("--starts", type=int, default=100)
+    wi.add_argument("--results", help="a run's results.json: each model's counts on the wrapped / other starts")
     args = p.parse_args(argv)
     logging.basicConfig(level=logging.WARNING, format="%(message)s")
     if args.command == "tune":
@@ -1132,6 +1259,9 @@ def main(argv: Optional[List[str]] = None) -> int:
         return 0
     if args.command == "folds":
         folds(args.out, n_starts=args.starts, box_ls=args.box_ls)
+        return 0
+    if args.command == "winding":
+        winding(args.out, n_starts=args.starts, results=args.results)
         return 0
     path = args.cache or default_cache(args.n)
     planned = plan_demonstrations(args.n, seed=args.seed)
