@@ -124,6 +124,16 @@ def fit(model: StableVectorField, demos: Demonstrations, *, steps: int = 3000, b
         raise ValueError("steps and batch_size must be >= 1")
     if val_trajectories is None:
         val_trajectories = default_validation_trajectories(demos.num_trajectories) if demos.num_trajectories > 2 else []
+    target = getattr(model, "_target", None)
+    crossing = demos.cut_crossings(target.detach().cpu().numpy()) if target is not None else []
+    if crossing:
+        import warnings
+
+        warnings.warn(f"{len(crossing)} of {demos.num_trajectories} demonstrations cross the cut of the chart at "
+                      f"the target (a rotation of pi from it; trajectories {crossing[:10]}"
+                      f"{' ...' if len(crossing) > 10 else ''}): no stable field of the chart follows those "
+                      "segments, and their velocities conflict with it (docs/conventions.md)", UserWarning,
+                      stacklevel=2)
     val_set = set(int(t) for t in val_trajectories)
     train_ids = [t for t in range(demos.num_trajectories) if t not in val_set]
     train = _Prepared(model, demos.subset(train_ids))

@@ -114,3 +114,53 @@ def test_exported_field_equals_the_trained_model(tmp_path):
     reference = model.double()(torch.tensor(x)).detach().numpy()
     got = field.evaluate(x)
     assert np.abs(got - reference).max() <= 1e-9 * max(1.0, np.abs(reference).max())
+
+
+def _swept(group, target, angles, rng_axis):
+    """Poses at rotation ``angles`` about one axis from ``target`` (SE2/SE3 also translating)."""
+    if group == "SO2":
+        return target[None] @ lie.SO2.exp(angles)
+    if group == "SE2":
+        return target[None] @ lie.SE2.exp(np.stack([0.1 * angles, 0.2 + 0 * angles, angles], -1))
+    if group == "SO3":
+        return target[None] @ lie.SO3.exp(angles[:, None] * rng_axis)
+    if group == "SE3":
+        return target[None] @ lie.SE3.exp(np.concatenate([0.1 * angles[:, None] + 0 * rng_axis, angles[:, None] * rng_axis], -1))
+    u = np.cross(target, rng_axis)
+    u /= np.linalg.norm(u)
+    return np.cos(angles)[:, None] * target + np.sin(angles)[:, None] * u       # S2: a great circle
+
+
+@pytest.mark.parametrize("group", ["SO2", "SO3", "SE2", "SE3", "S2"])
+def test_cut_crossings_are_the_trajectories_through_a_rotation_of_pi(group):
+    rng = np.random.default_rng(3)
+    axis = rng.normal(size=3)
+    axis /= np.linalg.norm(axis)
+    tangent = {"SO2": rng.normal(), "SO3": rng.normal(size=3), "SE2": rng.normal(size=3), "SE3": rng.normal(size=6)}
+    if group == "S2":
+        target = rng.normal(size=3)
+        target /= np.linalg.norm(target)
+    else:
+        target = getattr(lie, group).exp(np.asarray(tangent[group]))
+    through = np.linspace(np.pi - 0.3, np.pi + 0.3, 25)
+    inside = np.linspace(0.2, np.pi - 0.05, 25)
+    trajs = [_swept(group, target, a, axis) for a in (through, inside, -inside[::-1], through[::-1])]
+    # trajectory 1 ends at pi - 0.05 and trajectory 2 starts at -(pi - 0.05): a jump between trajectories, not within
+    demos = Demonstrations.from_trajectories(group, trajs, 0.1)
+    assert demos.cut_crossings(target) == [0, 3]
+    assert Demonstrations.from_trajectories(group, trajs[1:3], 0.1).cut_crossings(target) == []
+
+
+def test_fit_warns_about_demonstrations_through_the_cut():
+    target = lie.SE2.exp(np.array([0.3, -0.2, 0.5]))
+    trajs = [_swept("SE2", target, np.linspace(np.pi - 0.3, np.pi + 0.3, 25), None),
+             _swept("SE2", target, np.linspace(1.0, 0.1, 25), None)]
+    demos = Demonstrations.from_trajectories("SE2", trajs, 0.1)
+    model = StableVectorField("SE2", target=target, bounds=2.0, hidden=8, flow="euler")
+    with pytest.warns(UserWarning, match=r"1 of 2 demonstrations cross the cut of the chart"):
+        fit(model, demos, steps=1, progress=False, val_trajectories=[])
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        fit(model, demos.subset([1]), steps=1, progress=False, val_trajectories=[])

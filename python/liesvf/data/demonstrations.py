@@ -14,6 +14,11 @@ from .. import lie
 from ..groups import POSE_SHAPE, VELOCITY_DIM, check_group
 
 
+#: The rotational coordinates of each group's chart (docs/conventions.md): those that jump at the chart's cut.
+_ROTATION_COORDINATES = {"SO2": slice(0, 1), "SO3": slice(0, 3), "SE2": slice(2, 3), "SE3": slice(3, 6),
+                         "S2": slice(0, 2)}
+
+
 @dataclass
 class Demonstrations:
     """Poses ``[N, *pose_shape]``, velocities ``[N, m]`` and the trajectory each sample belongs to ``[N]``.
@@ -63,6 +68,24 @@ class Demonstrations:
         return Demonstrations(self.group, self.poses[mask], self.velocities[mask],
                               np.array([remap[t] for t in self.trajectory_index[mask]]), self.dt,
                               [self.trajectories[t] for t in trajectories] if self.trajectories else [])
+
+    def cut_crossings(self, target) -> List[int]:
+        """The trajectories that cross the cut of the chart at ``target`` between two consecutive samples.
+
+        The cut is where the rotation from the target reaches pi (SO2/SE2: relative yaw +-pi; SO3/SE3: angle pi;
+        S2: the antipode); there the rotational chart coordinates (docs/conventions.md) jump by more than pi. No
+        field of the method follows such a segment: its flow fixes the chart's boundary, so its trajectories
+        never cross the cut, and the segment's velocities conflict with the field's. :func:`liesvf.train.fit`
+        warns about them. ``target``: the field's target pose (pose shape)."""
+        import torch
+
+        from ..field.chart import chart_log
+
+        z = chart_log(self.group, torch.as_tensor(self.poses), torch.as_tensor(np.asarray(target, float))).numpy()
+        rot = z[:, _ROTATION_COORDINATES[self.group]]
+        jump = np.linalg.norm(np.diff(rot, axis=0), axis=1) > np.pi
+        same = self.trajectory_index[1:] == self.trajectory_index[:-1]
+        return sorted({int(t) for t in self.trajectory_index[1:][jump & same]})
 
     @classmethod
     def from_trajectories(cls, group: str, trajectories: Sequence[np.ndarray], dt: float) -> "Demonstrations":
