@@ -183,14 +183,19 @@ def test_quick_run(tmp_path):
     top = float(max(cfg["percentages"]))
     ours, mlp, joint = row[("ours", top)], row[("mlp", top)], row[("joint", top)]
     # What the measurements support (docs/results.md): with the latent x axis (the hole's) slower than the others,
-    # ours puts the peg into the hole without touching the wall from most starts (the rest: the arm folds into its
-    # joint limits); the plain MLP reaches (almost) never, the joint-space field hits the wall on the way.
+    # ours puts the peg into the hole without touching the wall from most starts (the rest: mostly wrapped arms,
+    # which fold into their joint limits); the plain MLP reaches (almost) never, the joint-space field hits the wall on the way.
     assert ours["success_rate"] >= QUICK_OURS_MIN_SUCCESS
     assert ours["collision_rate"] <= 0.25
     assert ours["success_rate"] >= max(mlp["success_rate"], joint["success_rate"]) + 0.4
     for r in res["records"]:
         assert r["success"] == (r["reached"] and not r["collision"])
         assert math.isfinite(r["final_position_error"])
+    # no field of the SE(2) chart reaches a start whose arm is wound more than half a turn from the goal posture
+    assert saved["wrapped_starts"] == np.flatnonzero(E.wrapped(E.evaluation_starts(cfg["n_starts"]))).tolist()
+    assert saved["wrapped_starts"] and "wound more than half a turn" in open(os.path.join(out, "results.md")).read()
+    assert not any(r["reached"] for r in res["records"]
+                   if r["model"] in ("ours", "prior") and r["index"] in saved["wrapped_starts"])
     # The stability audit (liesvf check) of every exported field: no random start on SE(2) (uniform yaw, positions
     # uniform in the field's workspace box) fails to reach the goal, whatever the fraction of data it was fit to.
     from liesvf.audit import audit

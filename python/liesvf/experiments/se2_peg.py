@@ -925,6 +925,8 @@ def run(out: str, quick: bool = False, shapes: Optional[List[str]] = None, seeds
                                   "planned_seconds": data["planned_seconds"]},
                "wall_seconds": wall, "environment": environment(), "summary": summary, "records": records,
                "jobs_full": done, "demo_paths": demo_paths}
+    wound = [int(i) for i in np.flatnonzero(wrapped(evaluation_starts(cfg["n_starts"])))]
+    results["wrapped_starts"] = wound
     files = plot(results, out)
     table = markdown(summary, cfg["percentages"], cfg["n_demos"], int(seeds))
     info = "\n".join(f"- {j['info']['model']} {j['info']['percent']:g} % seed {j['info']['seed']}: trained "
@@ -934,7 +936,9 @@ def run(out: str, quick: bool = False, shapes: Optional[List[str]] = None, seeds
             f"{SUCCESS_POSITION * 100:g} cm and {SUCCESS_YAW} rad of the goal in the hole after {cfg['seconds']:g} s "
             f"at {cfg['rate']:g} Hz, and no collision on the way) from {cfg['n_starts']} random collision-free "
             f"starts, vs training data (% of {cfg['n_demos']} planned demonstrations; number of demonstrations in "
-            f"brackets), {seeds} seed(s); reach = ended in the hole, coll. = touched the wall:\n\n{table}\n{info}\n\n"
+            f"brackets), {seeds} seed(s); reach = ended in the hole, coll. = touched the wall:\n\n{table}\n"
+            f"{len(wound)} of the {cfg['n_starts']} starts have the arm wound more than half a turn from the goal "
+            f"posture (se2_peg.wrapped): no field of the SE(2) chart (ours, prior) reaches them.\n\n{info}\n\n"
             f"Wall time {wall:.0f} s. Plots: " + ", ".join(os.path.basename(f) for f in files) + "\n")
     results["jobs"] = [{"info": j["info"]} for j in done]
     del results["jobs_full"], results["demo_paths"]
