@@ -121,11 +121,12 @@ def _swept(group, target, angles, rng_axis):
     if group == "SO2":
         return target[None] @ lie.SO2.exp(angles)
     if group == "SE2":
-        return target[None] @ lie.SE2.exp(np.stack([0.1 * angles, 0.2 + 0 * angles, angles], -1))
+        return target[None] @ lie.SE2.exp(np.stack([0.1 * angles, np.full_like(angles, 0.2), angles], -1))
     if group == "SO3":
         return target[None] @ lie.SO3.exp(angles[:, None] * rng_axis)
     if group == "SE3":
-        return target[None] @ lie.SE3.exp(np.concatenate([0.1 * angles[:, None] + 0 * rng_axis, angles[:, None] * rng_axis], -1))
+        return target[None] @ lie.SE3.exp(np.concatenate([np.repeat(0.1 * angles[:, None], 3, 1),
+                                                          angles[:, None] * rng_axis], -1))
     u = np.cross(target, rng_axis)
     u /= np.linalg.norm(u)
     return np.cos(angles)[:, None] * target + np.sin(angles)[:, None] * u       # S2: a great circle

@@ -925,8 +925,7 @@ def run(out: str, quick: bool = False, shapes: Optional[List[str]] = None, seeds
                                   "planned_seconds": data["planned_seconds"]},
                "wall_seconds": wall, "environment": environment(), "summary": summary, "records": records,
                "jobs_full": done, "demo_paths": demo_paths}
-    wound = [int(i) for i in np.flatnonzero(wrapped(evaluation_starts(cfg["n_starts"])))]
-    results["wrapped_starts"] = wound
+    wound = results["wrapped_starts"] = wrapped_starts(cfg["n_starts"])
     files = plot(results, out)
     table = markdown(summary, cfg["percentages"], cfg["n_demos"], int(seeds))
     info = "\n".join(f"- {j['info']['model']} {j['info']['percent']:g} % seed {j['info']['seed']}: trained "
@@ -1113,7 +1112,6 @@ def folds(out: str, n_starts: int = 100, train_steps: int = SETTINGS["full"]["tr
     return result
 
 
-
 # ----------------------------------------------------------------------------------------------------------------
 # the winding: why no field that stays in the SE(2) chart reaches some starts, whatever its flow or data
 def yaw_winding(q: np.ndarray) -> np.ndarray:
@@ -1131,6 +1129,11 @@ def wrapped(q: np.ndarray) -> np.ndarray:
     ``2 pi k`` (k != 0) away from GOAL_Q's; such an arm cannot put the tool into the hole
     (:func:`folded_reach_gap`)."""
     return np.abs(yaw_winding(q)) > math.pi
+
+
+def wrapped_starts(n_starts: int) -> List[int]:
+    """The indices of the :func:`wrapped` starts among the first ``n_starts`` evaluation starts."""
+    return [int(i) for i in np.flatnonzero(wrapped(evaluation_starts(n_starts)))]
 
 
 def folded_reach_gap(turns: int = 1, restarts: int = 300, seed: int = 0) -> float:
@@ -1186,8 +1189,7 @@ def winding(out: str, n_starts: int = 100, results: Optional[str] = None, restar
     torch.set_num_threads(1)
     os.makedirs(out, exist_ok=True)
     t0 = time.perf_counter()
-    starts = evaluation_starts(n_starts)
-    wound = [int(i) for i in np.flatnonzero(wrapped(starts))]
+    starts, wound = evaluation_starts(n_starts), wrapped_starts(n_starts)
     gap = folded_reach_gap(1, restarts)
     tracked = []
     for q0 in starts:
@@ -1230,6 +1232,7 @@ def winding(out: str, n_starts: int = 100, results: Optional[str] = None, restar
     write_text(os.path.join(out, "winding.md"), text)
     print(text)
     return result
+
 
 def main(argv: Optional[List[str]] = None) -> int:
     """``python -m liesvf.experiments.se2_peg plan --n N --cache PATH``: the explicit planning step;
