@@ -31,6 +31,7 @@ sys.path.insert(0, os.path.join(ROOT, "python"))
 sys.path.insert(0, HERE)
 
 import liesvf._core as core  # noqa: E402
+from liesvf.field.chart import chart_differential  # noqa: E402
 from liesvf.lie import torch as lt  # noqa: E402
 
 import make_fields  # noqa: E402
@@ -215,7 +216,7 @@ def bench(args):
         opt = torch.optim.AdamW(model.parameters(), lr=1e-3)
         for b in ([16, 64, 256, 1024] if not quick else [16, 64]):
             z = model.chart(torch.as_tensor(X[:b])).detach()
-            a = lt.chart_differential("SE3", z.double(), model._target).float()
+            a = chart_differential("SE3", z.double(), model._target).float()
             v = torch.randn(b, 6)
 
             def step():

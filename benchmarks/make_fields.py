@@ -19,7 +19,7 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
 sys.path.insert(0, os.path.join(ROOT, "python"))
 
-from liesvf.models import StableVectorField  # noqa: E402
+from liesvf.field.model import StableVectorField  # noqa: E402
 
 # name -> (group, hidden, layers, steps). "default" = the StableVectorField defaults; "paper" = the paper's SE(3)
 # model (6-512-512-6 tanh, 5 Euler steps).

@@ -211,7 +211,7 @@ env = json.load(open(os.path.join(res, "env_static.json")))
 env["load_samples"] = [json.loads(l) for l in open(os.path.join(res, "load_samples.jsonl")) if l.strip()]
 json.dump(env, open(os.path.join(res, "env.json"), "w"), indent=1)
 EOF
-"$PY" benchmarks/report.py "$RES"
+PYTHONPATH=benchmarks "$PY" -m report "$RES"  # benchmarks/report/
 log "done: docs/benchmarks.md, docs/benchmarks.png (raw results in $RES)"
 }
 

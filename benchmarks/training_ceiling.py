@@ -17,7 +17,7 @@ import time
 import numpy as np
 import torch
 
-from liesvf.pouring import pouring_task
+from liesvf.experiments.pouring_task import pouring_task
 from liesvf.train import default_validation_trajectories
 
 

@@ -1,5 +1,5 @@
 // liesvf.VelocityController, liesvf.LogLinearField, liesvf.Fault, liesvf.ControllerParams and the simulation
-// loop (cpp/include/liesvf/controller.hpp, sim.hpp; docs/conventions.md for the twist [p_dot; omega_world]).
+// loop (cpp/include/liesvf/control/controller.hpp, sim.hpp; docs/conventions.md for the twist [p_dot; omega_world]).
 //
 // Fields: any C++ TaskSpaceField bound with holder std::shared_ptr and base TaskSpaceField (the base class is
 // defined once, bind_task_space_field in bind_field.cpp) can be passed as `field`.
@@ -196,7 +196,7 @@ void bind_controller(py::module_& m) {
       .value("command_not_finite", liesvf::Fault::CommandNotFinite);
 
   py::class_<liesvf::ControllerParams>(m, "ControllerParams",
-                                       "VelocityController settings (cpp/include/liesvf/controller.hpp). home and "
+                                       "VelocityController settings (cpp/include/liesvf/control/controller.hpp). home and "
                                        "velocity_limits: None = mid-point of the limits / the URDF limits.")
       .def(py::init([](const py::kwargs& kw) {
         liesvf::ControllerParams p;

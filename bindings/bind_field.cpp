@@ -1,4 +1,4 @@
-// liesvf.VectorField (cpp/include/liesvf/vector_field.hpp; math in docs/conventions.md) and its SE(3)
+// liesvf.VectorField (cpp/include/liesvf/field/vector_field.hpp; math in docs/conventions.md) and its SE(3)
 // TaskSpaceField adapter. Pose arguments are numpy arrays of the group's shape (SO2 2x2, SO3 3x3, SE2 3x3,
 // SE3 4x4, S2 (3,)) with optional leading batch dimensions: `field(x[..., 4, 4]) -> [..., 6]`.
 // Errors: wrong shape -> ShapeError, NaN/inf or non-orthonormal -> DomainError (both ValueError), bad file ->

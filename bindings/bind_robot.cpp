@@ -1,4 +1,4 @@
-// liesvf.Robot: a URDF chain base -> tip with FK and the [v; w] base-frame Jacobian (cpp/include/liesvf/robot.hpp,
+// liesvf.Robot: a URDF chain base -> tip with FK and the [v; w] base-frame Jacobian (cpp/include/liesvf/control/robot.hpp,
 // docs/conventions.md). q may be batched: [..., dof] -> fk [..., 4, 4], jacobian [..., 6, dof].
 #include <pybind11/eigen.h>
 #include <pybind11/numpy.h>

@@ -5,7 +5,7 @@
 // Percentiles: Google Benchmark reports the mean time of an iteration. A controller cares about the tail, so the
 // latency benchmarks time every sample (a block of `block` calls) on two clocks, wall and CPU, and publish
 // per-call percentiles as counters (of the last run of the benchmark: with --benchmark_repetitions=N, one value
-// per repetition; benchmarks/report.py takes medians over the repetitions).
+// per repetition; benchmarks/report/ (stats.py) takes medians over the repetitions).
 #include <benchmark/benchmark.h>
 
 #include <Eigen/Core>

@@ -7,11 +7,11 @@
 #include <memory>
 #include <string>
 
-#include <liesvf/analytic_field.hpp>
-#include <liesvf/controller.hpp>
-#include <liesvf/rate_loop.hpp>
-#include <liesvf/robot.hpp>
-#include <liesvf/sim.hpp>
+#include <liesvf/field/analytic_field.hpp>
+#include <liesvf/control/controller.hpp>
+#include <liesvf/control/rate_loop.hpp>
+#include <liesvf/control/robot.hpp>
+#include <liesvf/control/sim.hpp>
 
 int main(int argc, char** argv) {
   if (argc < 2) {

@@ -5,8 +5,6 @@ Bad arguments or inputs end with a one-line ``liesvf: error: ...`` and exit stat
 from __future__ import annotations
 
 import argparse
-import math
-import json
 import os
 import sys
 from typing import List, Optional
@@ -250,17 +248,8 @@ def cmd_train(args) -> int:
     return 0
 
 
-def default_audit_seconds(kappa: float, tol: float, latent_speed: float = math.inf,
-                          extent: float = math.pi) -> float:
-    """The latent decays as exp(-kappa t) from at most ~``extent`` (the chart's size): ln(extent / tol) / kappa is
-    when it is within ``tol``; three times that leaves room for the flow's stretch near the target (slow S2 fields,
-    kappa ~0.45, need ~30 s). A latent speed limit v adds the time to cover the extent at that speed (3 extent / v)."""
-    travel = 3.0 * extent / latent_speed if math.isfinite(latent_speed) else 0.0
-    return max(20.0, 3.0 * math.log(max(extent, math.pi) / tol) / kappa + travel)
-
-
 def cmd_check(args) -> int:
-    from .audit import audit
+    from .measure import audit, default_audit_seconds
     from .field import VectorField
 
     field = VectorField.load(args.model)

@@ -47,13 +47,13 @@ SIMULATORS = ("kinematic", "mujoco")
 def closed_loop(robot, field, q0, *, home=None, rate=1000.0, seconds=15.0, sim="kinematic", urdf=None,
                 **kw) -> ArmRun:
     """Run the C++ controller from q0 against the kinematic simulator (C++, ``liesvf.control.simulate``) or
-    MuJoCo's dynamics of ``urdf`` (``liesvf.mujoco_sim.simulate_mujoco``) and summarise the run."""
+    MuJoCo's dynamics of ``urdf`` (``liesvf.control.mujoco.simulate_mujoco``) and summarise the run."""
     params = dict(kw)
     if home is not None:
         params.setdefault("home", np.asarray(home, dtype=float))
         params.setdefault("nullspace_gain", 0.5)
     if sim == "mujoco":
-        from .mujoco_sim import simulate_mujoco
+        from .control.mujoco import simulate_mujoco
 
         if urdf is None:
             raise ValueError("closed_loop: sim='mujoco' needs the robot's urdf")
@@ -155,9 +155,10 @@ def run_demo(out: str = "out/demo", iterations: int = 1500, seconds: float = 15.
     import torch
 
     from . import Robot, VectorField
-    from .models import StableVectorField
-    from .pouring import KUKA_BASE, KUKA_TIP, PAPER_HOME_POSTURE, PAPER_INITIAL_CONFIGURATIONS, pouring_task, repo_urdf
-    from .reproduction import reproduce_demonstrations
+    from .field.model import StableVectorField
+    from .control.robots import KUKA_BASE, KUKA_TIP, repo_urdf
+    from .experiments.pouring_task import PAPER_HOME_POSTURE, PAPER_INITIAL_CONFIGURATIONS, pouring_task
+    from .measure import reproduce_demonstrations
     from .train import default_validation_trajectories, fit
 
     os.makedirs(out, exist_ok=True)

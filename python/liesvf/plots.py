@@ -89,7 +89,7 @@ def rollouts(field, starts: np.ndarray, dt: float, seconds: float) -> np.ndarray
 def _horizon(field, demos) -> float:
     if demos is not None and demos.trajectories and demos.dt:
         return 1.5 * max(len(t) for t in demos.trajectories) * demos.dt
-    from .cli import default_audit_seconds
+    from .measure import default_audit_seconds
 
     return min(60.0, default_audit_seconds(field.kappa, 1e-2))
 
@@ -103,7 +103,7 @@ def _starts(field, demos, count: int = 8, seed: int = 0) -> np.ndarray:
         trajs = demos.trajectories
         pick = np.unique(np.linspace(0, len(trajs) - 1, min(len(trajs), MAX_ROLLOUTS)).round().astype(int))
         return np.stack([trajs[i][0] for i in pick])
-    from .audit import field_bounds, random_poses
+    from .measure import field_bounds, random_poses
 
     return random_poses(field.group, count, np.asarray(field.target), field_bounds(field), seed=seed)
 

@@ -9,7 +9,7 @@ import warnings
 import torch
 
 from liesvf.groups import TANGENT_DIM
-from liesvf.models import StableVectorField
+from liesvf.field.model import StableVectorField
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 OUT = os.path.join(HERE, "corpus")

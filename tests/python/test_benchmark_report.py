@@ -1,5 +1,5 @@
-"""benchmarks/report.py on a small synthetic RESULTS dir: every section is written, and the target verdicts
-follow the numbers. No benchmark runs; the fake files carry the names and keys report.py reads."""
+"""The report (benchmarks/report/) on a small synthetic RESULTS dir: every section is written, and the target verdicts
+follow the numbers. No benchmark runs; the fake files carry the names and keys the report reads."""
 import json
 import os
 import sys
@@ -9,7 +9,10 @@ import pytest
 REPO = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 sys.path.insert(0, os.path.join(REPO, "benchmarks"))
 
-import report  # noqa: E402
+from report.build import build_report  # noqa: E402
+from report.cells import ok  # noqa: E402
+from report.overview import NOTES  # noqa: E402
+from report.stats import import_make_fields  # noqa: E402
 
 US = 1e3  # ns per µs
 SECTION_HEADERS = (
@@ -55,9 +58,9 @@ def _gbench(path, runs):
 
 def write_fake_results(d, update_p99_us=30.0, batch_cpu_ns_per_pose=8e3,
                        peaks=(("SSE2", 20.0), ("AVX2FMA", 55.0), ("AVX512", 100.0))):
-    """Every input report.py reads. update_p99_us: Kuka/Update/se3_default's CPU p99; batch_cpu_ns_per_pose:
+    """Every input the report reads. update_p99_us: Kuka/Update/se3_default's CPU p99; batch_cpu_ns_per_pose:
     the CPU time per pose (and per thread) of Batch/se3_default/4096/2 (8 µs -> 250k poses/s CPU-bound)."""
-    mf = report._make_fields()
+    mf = import_make_fields()
     os.makedirs(d, exist_ok=True)
 
     fma = []
@@ -180,7 +183,7 @@ def results(tmp_path):
 
 def _build(results, tmp_path):
     md, png = tmp_path / "benchmarks.md", tmp_path / "benchmarks.png"
-    text = report.build_report(results, str(md), str(png))
+    text = build_report(results, str(md), str(png))
     assert md.read_text() == text + "\n"
     return text, png
 
@@ -200,13 +203,13 @@ def test_every_section_and_the_plot(results, tmp_path):
     lines = text.splitlines()
     for header in SECTION_HEADERS:
         assert header in lines, header
-    # in the order of report.SECTIONS
+    # in the order of report.build.SECTIONS
     assert [h for h in lines if h in SECTION_HEADERS] == list(SECTION_HEADERS)
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert not [p for p in os.listdir(tmp_path) if p.startswith(".")]  # no temporary file left
     # the prose the RESULTS dir does not determine is in the hand-written notes, linked in one line
-    assert sum(report.NOTES in line for line in lines) == 1
-    assert os.path.exists(os.path.join(REPO, report.NOTES))
+    assert sum(NOTES in line for line in lines) == 1
+    assert os.path.exists(os.path.join(REPO, NOTES))
     assert "How the evaluator got here" not in text and "Firecracker" not in text
     # the Euler flow's controller rows sit beside the default's, each model named
     assert any(line.startswith("| Kuka/Update/se3_euler | 9.0 µs") for line in lines)
@@ -224,7 +227,7 @@ def test_target_verdicts_follow_the_numbers(tmp_path):
     met = write_fake_results(str(tmp_path / "met"), update_p99_us=30.0, batch_cpu_ns_per_pose=8e3)
     text, _ = _build(met, tmp_path)
     # the default model is named from the library's defaults (make_fields reads StableVectorField's signature)
-    label = report._make_fields().model_label(report._make_fields().DEFAULT)
+    label = import_make_fields().model_label(import_make_fields().DEFAULT)
     assert label.startswith("spline flow")
     upd = _target_row(text, f"default model ({label}), full `VelocityController::update`")
     assert "CPU p99 30.0 µs" in upd and _verdict(upd) == "**met**"
@@ -246,7 +249,7 @@ def test_target_verdicts_follow_the_numbers(tmp_path):
     (tmp_path / "out").mkdir()
     text, _ = _build(unmet, tmp_path / "out")
     # the default model is named from the library's defaults (make_fields reads StableVectorField's signature)
-    label = report._make_fields().model_label(report._make_fields().DEFAULT)
+    label = import_make_fields().model_label(import_make_fields().DEFAULT)
     assert label.startswith("spline flow")
     upd = _target_row(text, f"default model ({label}), full `VelocityController::update`")
     assert "CPU p99 80.0 µs" in upd and _verdict(upd) == "**not met**"
@@ -266,10 +269,10 @@ def test_peak_table_names_the_best_measured_isa(tmp_path):
 
 
 def test_ok():
-    assert report.ok(30e3, 50e3) == "**met**"
-    assert report.ok(80e3, 50e3) == "**not met**"
-    assert report.ok(250e3, 200e3, below=False) == "**met**"
-    assert report.ok(float("nan"), 1.0) == "not measured"
+    assert ok(30e3, 50e3) == "**met**"
+    assert ok(80e3, 50e3) == "**not met**"
+    assert ok(250e3, 200e3, below=False) == "**met**"
+    assert ok(float("nan"), 1.0) == "not measured"
 
 
 def test_empty_results_dir(tmp_path):

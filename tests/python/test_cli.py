@@ -10,7 +10,8 @@ import pytest
 
 from liesvf import lie
 from liesvf.cli import main
-from liesvf.pouring import PAPER_INITIAL_CONFIGURATIONS, repo_urdf
+from liesvf.experiments.pouring_task import PAPER_INITIAL_CONFIGURATIONS
+from liesvf.control.robots import repo_urdf
 
 
 def write_so3_data(path, n=5, length=30):
@@ -107,7 +108,7 @@ def test_train_flow_options_reach_the_file(tmp_path, capsys):
 
 def test_check_samples_se3_starts_in_the_fields_own_box(repo_dir, capsys):
     """SE(n) starts are drawn in the workspace box the file stores (its chart scale), not at the target alone."""
-    from liesvf.audit import field_bounds, random_poses
+    from liesvf.measure import field_bounds, random_poses
     from liesvf.field import VectorField
 
     path = os.path.join(repo_dir, "tests", "data", "fields", "exported_se3.safetensors")
@@ -126,7 +127,7 @@ def test_check_gives_a_slow_field_time_to_arrive(tmp_path, capsys):
     scales with 1 / kappa, so `liesvf check` does not count it as unstable."""
     import torch
 
-    from liesvf.cli import default_audit_seconds
+    from liesvf.measure import default_audit_seconds
     from liesvf.field.model import StableVectorField
 
     torch.manual_seed(0)
@@ -178,7 +179,7 @@ def test_demo_end_to_end_quick(tmp_path, capsys):
 
 def test_run_on_the_kuka_arm(tmp_path, capsys):
     from liesvf.field.model import StableVectorField
-    from liesvf.pouring import pouring_task
+    from liesvf.experiments.pouring_task import pouring_task
 
     task = pouring_task()
     model = StableVectorField("SE3", target=task.target, bounds=task.bounds, hidden=16, steps=4)

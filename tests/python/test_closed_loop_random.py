@@ -4,8 +4,8 @@ pouring experiment's controller settings (null-space pull to the paper's home po
 
 The field cannot be what fails, so every failure must be explained by the arm: a joint locked at its limit, a
 singular Jacobian, or a local minimum of the arm (the field asks for motion, the joints do not move). The classes
-come from liesvf.experiments.se3_pour.classify (the controller's own diagnostics); each is re-checked here against
-Pinocchio's Jacobian and the joint limits, and the counts are printed and written to a results file.
+come from liesvf.experiments.se3_pour.failures.classify (the controller's own diagnostics); each is re-checked here
+against Pinocchio's Jacobian and the joint limits, and the counts are printed and written to a results file.
 """
 import json
 import os
@@ -16,8 +16,11 @@ import pytest
 
 import liesvf
 from liesvf.control import simulate
-from liesvf.experiments import se3_pour as sp
-from liesvf.pouring import KUKA_TIP, pouring_task
+from liesvf.experiments.se3_pour.closed_loop import CONTROLLER
+from liesvf.experiments.se3_pour.failures import ARM_CLASSES, classify, diagnose
+from liesvf.experiments.se3_pour.starts import kuka, random_configurations
+from liesvf.control.robots import KUKA_TIP
+from liesvf.experiments.pouring_task import pouring_task
 
 N_STARTS = 120
 SECONDS, RATE = 20.0, 200.0
@@ -26,16 +29,16 @@ SECONDS, RATE = 20.0, 200.0
 @pytest.fixture(scope="module")
 def statistic(repo_dir):
     task = pouring_task()
-    robot = sp.kuka()
+    robot = kuka()
     field = liesvf.LogLinearField(1.0, 1.0, task.target)
     rng = np.random.default_rng(20240601)
-    starts = sp.random_configurations(robot, N_STARTS, rng)
+    starts = random_configurations(robot, N_STARTS, rng)
     runs = []
     for q0 in starts:
-        tr = simulate(robot, field, q0, rate=RATE, seconds=SECONDS, **sp.CONTROLLER)
+        tr = simulate(robot, field, q0, rate=RATE, seconds=SECONDS, **CONTROLLER)
         tr["final_target"] = tr["target"][-1]
-        diag = sp.diagnose(robot, field, tr, int(0.25 * RATE), **sp.CONTROLLER)
-        runs.append((q0, tr, diag, sp.classify(robot, tr, diag)))
+        diag = diagnose(robot, field, tr, int(0.25 * RATE), **CONTROLLER)
+        runs.append((q0, tr, diag, classify(robot, tr, diag)))
     model = pin.buildModelFromUrdf(os.path.join(repo_dir, "urdf", "kuka_lwr4.urdf"))
     return task, robot, model, runs
 
@@ -81,7 +84,7 @@ def test_random_starts_every_failure_is_explained_by_the_arm(statistic, tmp_path
           f"success {rate:.1%}; per class {counts}; written to {path}")
     assert len(runs) >= 100
     assert not problems, f"failures not explained by the arm (start, class, final errors): {problems}; {summary}"
-    assert all(c in (None,) + sp.ARM_CLASSES for *_, c in runs), summary
+    assert all(c in (None,) + ARM_CLASSES for *_, c in runs), summary
     # A regression guard, not a property: the controller reached the target from most random starts
     # (measured: about two thirds, every failure a joint limit).
     assert rate >= 0.5, summary

@@ -13,39 +13,41 @@ import torch
 
 import liesvf
 from liesvf.control import simulate
-from liesvf.experiments import se2_peg as E
-from liesvf.models import StableVectorField
+from liesvf.experiments import se2_peg
+from liesvf.experiments.se2_peg import diagnostics, evaluation, models, planning, scene, tuning
+from liesvf.field.model import StableVectorField
 
 
 def test_joint_points_match_pinocchio(repo_dir, rng):
     model = pin.buildModelFromUrdf(os.path.join(repo_dir, "urdf", "planar5_robot.urdf"))
     data = model.createData()
     frames = ["base_link", "ball_1", "ball_2", "ball_3", "ball_4", "link_ee"]
-    for q in rng.uniform(E.Q_LOWER, E.Q_UPPER, size=(20, 5)):
+    for q in rng.uniform(scene.Q_LOWER, scene.Q_UPPER, size=(20, 5)):
         pin.framesForwardKinematics(model, data, q)
         ref = np.array([data.oMf[model.getFrameId(f)].translation[:2] for f in frames])
-        np.testing.assert_allclose(E.joint_points(q), ref, atol=1e-12)
+        np.testing.assert_allclose(scene.joint_points(q), ref, atol=1e-12)
         R = data.oMf[model.getFrameId("link_ee")].rotation
-        assert E.tool_se2(q)[2] == pytest.approx(math.atan2(R[1, 0], R[0, 0]), abs=1e-12)
-    lim = E.planar_robot().joint_limits
-    np.testing.assert_allclose(lim.lower, E.Q_LOWER)
-    np.testing.assert_allclose(lim.upper, E.Q_UPPER)
-    np.testing.assert_allclose(lim.velocity, E.JOINT_SPEED_LIMIT)
+        assert scene.tool_se2(q)[2] == pytest.approx(math.atan2(R[1, 0], R[0, 0]), abs=1e-12)
+    lim = scene.planar_robot().joint_limits
+    np.testing.assert_allclose(lim.lower, scene.Q_LOWER)
+    np.testing.assert_allclose(lim.upper, scene.Q_UPPER)
+    np.testing.assert_allclose(lim.velocity, scene.JOINT_SPEED_LIMIT)
 
 
 def test_collision_matches_shapely(rng):
     from shapely.geometry import LineString, box
 
-    boxes = [box(*b) for b in E.BOXES]
-    q = rng.uniform(E.Q_LOWER, E.Q_UPPER, size=(600, 5))
-    ours = E.in_collision(q)
-    clear = E.clearance(q)
-    valid = E._scalar_validity()
-    P = E.joint_points(q)
+    boxes = [box(*b) for b in scene.BOXES]
+    q = rng.uniform(scene.Q_LOWER, scene.Q_UPPER, size=(600, 5))
+    ours = scene.in_collision(q)
+    clear = scene.clearance(q)
+    valid = scene._scalar_validity()
+    P = scene.joint_points(q)
     checked = 0
     for i in range(len(q)):
         assert valid(q[i]) == (not ours[i])
-        ref_clear = min(LineString([P[i, k], P[i, k + 1]]).distance(b) - E.RADII[k] for k in range(5) for b in boxes)
+        ref_clear = min(LineString([P[i, k], P[i, k + 1]]).distance(b) - scene.RADII[k]
+                        for k in range(5) for b in boxes)
         if ref_clear > 0:   # shapely's distance is exact for disjoint shapes (penetration depth it cannot give)
             assert clear[i] == pytest.approx(ref_clear, abs=1e-12)
         else:
@@ -53,7 +55,7 @@ def test_collision_matches_shapely(rng):
         checked += ref_clear <= 0
     assert 50 < checked < 550   # both cases are exercised
     # a margin only removes configurations
-    assert all(not E._scalar_validity(0.05)(x) for x in q[ours])
+    assert all(not scene._scalar_validity(0.05)(x) for x in q[ours])
 
 
 def test_import_solves_nothing(repo_dir):
@@ -61,124 +63,126 @@ def test_import_solves_nothing(repo_dir):
     import subprocess
     import sys
 
-    code = ("import liesvf.experiments.se2_peg as E; assert E._solved_goal.cache_info().currsize == 0; "
-            "assert E._insertion.cache_info().currsize == 0; q = E.GOAL_Q; q[0] = 99.0; "
-            "assert E.GOAL_Q[0] != 99.0 and E._solved_goal.cache_info().currsize == 1")
+    code = ("import liesvf.experiments.se2_peg.__main__; "
+            "from liesvf.experiments.se2_peg import diagnostics, evaluation, models, planning, report, scene, tuning; "
+            "assert scene._solved_goal.cache_info().currsize == 0; "
+            "assert planning._insertion.cache_info().currsize == 0; q = scene.GOAL_Q; q[0] = 99.0; "
+            "assert scene.GOAL_Q[0] != 99.0 and scene._solved_goal.cache_info().currsize == 1")
     subprocess.run([sys.executable, "-c", code], check=True, env=dict(os.environ))
 
 
 def test_goal_is_in_the_hole():
-    x, y, yaw = E.tool_se2(E.GOAL_Q)
-    assert (x, y, yaw) == pytest.approx((E.GOAL_TIP[0], E.GOAL_TIP[1], 0.0), abs=1e-12)
-    assert E.clearance(E.GOAL_Q) > E.PLAN_MARGIN
-    assert np.all(np.abs(E.GOAL_Q) < E.Q_UPPER - 0.5)
+    x, y, yaw = scene.tool_se2(scene.GOAL_Q)
+    assert (x, y, yaw) == pytest.approx((scene.GOAL_TIP[0], scene.GOAL_TIP[1], 0.0), abs=1e-12)
+    assert scene.clearance(scene.GOAL_Q) > planning.PLAN_MARGIN
+    assert np.all(np.abs(scene.GOAL_Q) < scene.Q_UPPER - 0.5)
     # the peg is between the pieces: a sideways shift of the tool by 8 cm touches a piece
-    shifted = E.GOAL_Q.copy()
-    shifted[0] += 0.08 / np.linalg.norm(E.GOAL_TIP)
-    assert E.in_collision(shifted)
+    shifted = scene.GOAL_Q.copy()
+    shifted[0] += 0.08 / np.linalg.norm(scene.GOAL_TIP)
+    assert scene.in_collision(shifted)
 
 
 def test_time_parametrisation():
     path = np.linspace(np.zeros(5), np.array([2.0, -1.0, 0.5, 0.0, 1.0]), 50)
-    tr = E.time_parametrise(path)
+    tr = planning.time_parametrise(path)
     s = np.linalg.norm(tr - path[0], axis=-1)
-    speed = np.diff(s) / E.DEMO_DT
+    speed = np.diff(s) / planning.DEMO_DT
     assert np.all(np.diff(s) >= 0)
     np.testing.assert_array_equal(tr[-1], path[-1])
-    assert speed.max() <= E.V_MAX * (1 + 1e-9)
-    assert speed[5] == pytest.approx(E.V_MAX)           # cruising
+    assert speed.max() <= planning.V_MAX * (1 + 1e-9)
+    assert speed[5] == pytest.approx(planning.V_MAX)    # cruising
     assert speed[-2] < 0.05                             # slowed down into the goal
 
 
 def test_shipped_demonstrations_are_collision_free_and_end_in_the_hole():
-    data = E.load_demonstrations(100)
+    data = planning.load_demonstrations(100)
     assert data["path"].endswith(os.path.join("resources", "se2_peg_demos.npz")) and data["cached"] >= 100
     assert os.path.getsize(data["path"]) < 3e6
     for q in data["q"]:
-        assert np.all(E.clearance(q) > E.PLAN_MARGIN - 1e-6)   # stored as float32
-        np.testing.assert_allclose(q[-1], E.GOAL_Q, atol=1e-6)
-        assert np.all(q >= E.Q_LOWER) and np.all(q <= E.Q_UPPER)
+        assert np.all(scene.clearance(q) > planning.PLAN_MARGIN - 1e-6)   # stored as float32
+        np.testing.assert_allclose(q[-1], scene.GOAL_Q, atol=1e-6)
+        assert np.all(q >= scene.Q_LOWER) and np.all(q <= scene.Q_UPPER)
         step = np.linalg.norm(np.diff(q, axis=0), axis=-1) / data["dt"]
-        assert step.max() <= E.V_MAX * 1.01
-    demos = E.se2_demonstrations(data["q"][:3], data["dt"])
+        assert step.max() <= planning.V_MAX * 1.01
+    demos = planning.se2_demonstrations(data["q"][:3], data["dt"])
     assert demos.group == "SE2" and demos.num_trajectories == 3
     end = demos.trajectories[0][-1]
-    np.testing.assert_allclose(end, E.goal_pose(), atol=1e-5)
+    np.testing.assert_allclose(end, scene.goal_pose(), atol=1e-5)
 
 
 def test_missing_cache_is_never_planned_silently(tmp_path):
     with pytest.raises(FileNotFoundError, match="plan them explicitly"):
-        E.load_demonstrations(5, str(tmp_path / "none.npz"))
+        planning.load_demonstrations(5, str(tmp_path / "none.npz"))
     assert not (tmp_path / "none.npz").exists()
 
 
 def test_planner_finds_a_collision_free_path(rng):
-    q0 = E.random_free_configurations(1, rng, margin=E.PLAN_MARGIN)[0]
-    tr = E.plan_one(q0)
+    q0 = planning.random_free_configurations(1, rng, margin=planning.PLAN_MARGIN)[0]
+    tr = planning.plan_one(q0)
     assert tr is not None
     np.testing.assert_allclose(tr[0], q0, atol=1e-9)
-    np.testing.assert_allclose(tr[-1], E.GOAL_Q, atol=1e-12)
-    assert np.all(E.clearance(tr) > E.PLAN_MARGIN)
+    np.testing.assert_allclose(tr[-1], scene.GOAL_Q, atol=1e-12)
+    assert np.all(scene.clearance(tr) > planning.PLAN_MARGIN)
 
 
 def test_se2_task_field_is_the_projected_field(tmp_path, rng):
     torch.manual_seed(0)
-    m = StableVectorField("SE2", target=E.goal_pose(), bounds=E.BOUNDS, hidden=8)
+    m = StableVectorField("SE2", target=scene.goal_pose(), bounds=models.BOUNDS, hidden=8)
     m.export(str(tmp_path / "f.safetensors"))
     f = liesvf.VectorField.load(str(tmp_path / "f.safetensors"))
     tf = f.task_field()
     assert isinstance(tf, liesvf.SE2FieldAdapter)
     H4 = tf.default_target
-    np.testing.assert_allclose(liesvf.SE2FieldAdapter.project(H4), E.goal_pose(), atol=1e-15)
-    robot = E.planar_robot()
-    for q in rng.uniform(E.Q_LOWER, E.Q_UPPER, size=(10, 5)):
+    np.testing.assert_allclose(liesvf.SE2FieldAdapter.project(H4), scene.goal_pose(), atol=1e-15)
+    robot = scene.planar_robot()
+    for q in rng.uniform(scene.Q_LOWER, scene.Q_UPPER, size=(10, 5)):
         X = robot.fk(q)
-        x3 = E.se2_matrix(E.tool_se2(q))
+        x3 = scene.se2_matrix(scene.tool_se2(q))
         tw = tf.twist(X)
         v = f(x3)
         np.testing.assert_allclose(tw[[0, 1, 5]], v, rtol=1e-12, atol=1e-12)
         assert np.all(tw[2:5] == 0)
         # the Python baselines' twist function uses the same projection
-        np.testing.assert_allclose(E.se2_twist_fn(m.double().eval())(X[None], None)[0], tw, atol=1e-10)
+        np.testing.assert_allclose(evaluation.se2_twist_fn(m.double().eval())(X[None], None)[0], tw, atol=1e-10)
     with pytest.raises(ValueError):
         tf.twist(np.full((4, 4), np.nan))
     # the closed loop through the C++ controller tracks the field (a random stable field reaches its target)
-    q0 = E.GOAL_Q + np.array([0.2, -0.2, 0.2, -0.1, 0.1])
-    tr = simulate(robot, tf, q0, rate=100.0, seconds=20.0, home=E.GOAL_Q, nullspace_gain=0.5)
+    q0 = scene.GOAL_Q + np.array([0.2, -0.2, 0.2, -0.1, 0.1])
+    tr = simulate(robot, tf, q0, rate=100.0, seconds=20.0, home=scene.GOAL_Q, nullspace_gain=0.5)
     assert np.all(tr["fault"] == "none")
     assert tr["position_error"][-1] < 1e-3 and tr["rotation_error"][-1] < 1e-3
 
 
 def test_joint_space_field_is_stable_at_the_goal(rng):
     torch.manual_seed(1)
-    m = E.JointSpaceField().eval()
+    m = models.JointSpaceField().eval()
     with torch.no_grad():
-        assert torch.all(m(torch.as_tensor(E.GOAL_Q)[None]).abs() < 1e-12)
-    q0 = rng.uniform(E.Q_LOWER * 0.8, E.Q_UPPER * 0.8, size=(8, 5))
-    Q = E.joint_space_rollout(m, q0, 20.0, 30.0)
-    assert np.abs(Q[-1] - E.GOAL_Q).max() < 1e-3
+        assert torch.all(m(torch.as_tensor(scene.GOAL_Q)[None]).abs() < 1e-12)
+    q0 = rng.uniform(scene.Q_LOWER * 0.8, scene.Q_UPPER * 0.8, size=(8, 5))
+    Q = evaluation.joint_space_rollout(m, q0, 20.0, 30.0)
+    assert np.abs(Q[-1] - scene.GOAL_Q).max() < 1e-3
 
 
 def test_run_rejects_bad_arguments(tmp_path):
     with pytest.raises(ValueError, match="shapes"):
-        E.run(str(tmp_path), quick=True, shapes=["Angle"])
+        se2_peg.run(str(tmp_path), quick=True, shapes=["Angle"])
     with pytest.raises(ValueError, match="unknown model"):
-        E.run(str(tmp_path), quick=True, models=["nope"])
+        se2_peg.run(str(tmp_path), quick=True, models=["nope"])
     with pytest.raises(ValueError, match="seeds"):
-        E.run(str(tmp_path), quick=True, seeds=0)
+        se2_peg.run(str(tmp_path), quick=True, seeds=0)
 
 
 def test_quick_run(tmp_path):
     """``liesvf experiment se2-peg --quick``: what the measurements support (see docs/results.md)."""
     out = str(tmp_path / "peg")
-    res = E.run(out, quick=True)
+    res = se2_peg.run(out, quick=True)
     with open(os.path.join(out, "results.json")) as f:
         saved = json.load(f)
     assert saved["summary"] == res["summary"]
     for name in ("results.md", "success_vs_data.png", "paths.png"):
         assert os.path.getsize(os.path.join(out, name)) > 0
-    cfg = E.SETTINGS["quick"]
-    assert len(res["records"]) == len(E.MODELS) * len(cfg["percentages"]) * cfg["n_starts"]
+    cfg = evaluation.SETTINGS["quick"]
+    assert len(res["records"]) == len(models.MODELS) * len(cfg["percentages"]) * cfg["n_starts"]
     row = {(r["model"], r["percent"]): r for r in res["summary"]}
     top = float(max(cfg["percentages"]))
     ours, mlp, joint = row[("ours", top)], row[("mlp", top)], row[("joint", top)]
@@ -192,13 +196,14 @@ def test_quick_run(tmp_path):
         assert r["success"] == (r["reached"] and not r["collision"])
         assert math.isfinite(r["final_position_error"])
     # no field of the SE(2) chart reaches a start whose arm is wound more than half a turn from the goal posture
-    assert saved["wrapped_starts"] == np.flatnonzero(E.wrapped(E.evaluation_starts(cfg["n_starts"]))).tolist()
+    wound = diagnostics.wrapped(evaluation.evaluation_starts(cfg["n_starts"]))
+    assert saved["wrapped_starts"] == np.flatnonzero(wound).tolist()
     assert saved["wrapped_starts"] and "wound more than half a turn" in open(os.path.join(out, "results.md")).read()
     assert not any(r["reached"] for r in res["records"]
                    if r["model"] in ("ours", "prior") and r["index"] in saved["wrapped_starts"])
     # The stability audit (liesvf check) of every exported field: no random start on SE(2) (uniform yaw, positions
     # uniform in the field's workspace box) fails to reach the goal, whatever the fraction of data it was fit to.
-    from liesvf.audit import audit
+    from liesvf.measure import audit
 
     for percent in cfg["percentages"]:
         path = os.path.join(out, "models", f"ours_p{percent:g}_seed0.safetensors")
@@ -213,14 +218,14 @@ QUICK_OURS_MIN_SUCCESS = 0.6   # measured 0.77 (23 of 30 starts)
 def test_validation_starts_are_disjoint_from_the_evaluation_starts_and_tune_picks_the_best(tmp_path):
     """The hyper-parameter protocol: tune() runs only on the validation starts (their own seed, none of them an
     evaluation start) and picks, per model, the candidate with the highest mean validation success."""
-    val, ev = E.validation_starts(50), E.evaluation_starts(100)
+    val, ev = evaluation.validation_starts(50), evaluation.evaluation_starts(100)
     assert np.abs(val[:, None] - ev[None]).max(-1).min() > 1e-3
-    assert np.all(E.clearance(val) > E.APPROACH_MARGIN)
-    candidates = [E.LATENT_CANDIDATES[0], E.LATENT_CANDIDATES[-1]]
-    res = E.tune(str(tmp_path), models=("ours", "prior"), candidates=candidates, percentages=(10,), n_starts=4,
-                 train_steps=20, seconds=2.0, workers=1, flows=("spline", "euler"))
+    assert np.all(scene.clearance(val) > planning.APPROACH_MARGIN)
+    candidates = [tuning.LATENT_CANDIDATES[0], tuning.LATENT_CANDIDATES[-1]]
+    res = tuning.tune(str(tmp_path), models=("ours", "prior"), candidates=candidates, percentages=(10,), n_starts=4,
+                      train_steps=20, seconds=2.0, workers=1, flows=("spline", "euler"))
     saved = json.loads((tmp_path / "tuning.json").read_text())
-    assert saved["choice"] == res["choice"] and saved["validation_seed"] == E.VALIDATION_SEED
+    assert saved["choice"] == res["choice"] and saved["validation_seed"] == evaluation.VALIDATION_SEED
     for model in ("ours", "prior"):
         rows = [r for r in res["table"] if r["model"] == model]
         assert len(rows) == (4 if model == "ours" else 2) and sum(r["chosen"] for r in rows) == 1
@@ -229,37 +234,37 @@ def test_validation_starts_are_disjoint_from_the_evaluation_starts_and_tune_pick
         assert res["choice"][model] == best["latent"]
     assert "validation starts" in (tmp_path / "tuning.md").read_text()
     with pytest.raises(ValueError, match="split"):
-        E.run_job("prior", 0, 10, 100, 2, 1, 1.0, 50.0, str(tmp_path), split="test")
+        evaluation.run_job("prior", 0, 10, 100, 2, 1, 1.0, 50.0, str(tmp_path), split="test")
 
 
 def test_planar_jacobian_matches_central_differences(rng):
-    for q in rng.uniform(E.Q_LOWER, E.Q_UPPER, size=(10, 5)):
+    for q in rng.uniform(scene.Q_LOWER, scene.Q_UPPER, size=(10, 5)):
         h, num = 1e-6, np.zeros((3, 5))
         for k in range(5):
             dq = np.zeros(5)
             dq[k] = h
-            d = E.tool_se2(q + dq) - E.tool_se2(q - dq)
+            d = scene.tool_se2(q + dq) - scene.tool_se2(q - dq)
             d[2] = np.angle(np.exp(1j * d[2]))
             num[:, k] = d / (2 * h)
-        np.testing.assert_allclose(E.planar_jacobian(q), num, atol=1e-8)
+        np.testing.assert_allclose(diagnostics.planar_jacobian(q), num, atol=1e-8)
 
 
 def test_box_ls_reference_respects_the_limits_and_tracks_the_prior():
     """The diagnostic's bound-constrained solve: never past a joint limit, and from a start the C++ controller
     finishes, it also ends in the hole."""
-    prior = E.prior_field(E.goal_pose())
-    q0 = E.evaluation_starts(1)[0]
-    q = E.box_ls_rollout(prior.double().eval(), q0, rate=50.0, seconds=12.0)
-    assert np.all(q >= E.Q_LOWER - 1e-12) and np.all(q <= E.Q_UPPER + 1e-12)
-    assert E.evaluate_runs([q])[0]["reached"]
+    prior = models.prior_field(scene.goal_pose())
+    q0 = evaluation.evaluation_starts(1)[0]
+    q = diagnostics.box_ls_rollout(prior.double().eval(), q0, rate=50.0, seconds=12.0)
+    assert np.all(q >= scene.Q_LOWER - 1e-12) and np.all(q <= scene.Q_UPPER + 1e-12)
+    assert evaluation.evaluate_runs([q])[0]["reached"]
 
 
 def test_folds_diagnostic(tmp_path):
-    res = E.folds(str(tmp_path), n_starts=3, train_steps=5, seconds=2.0)
+    res = diagnostics.folds(str(tmp_path), n_starts=3, train_steps=5, seconds=2.0)
     pairs = {(r["field"], r["controller"]) for r in res["rows"]}
     assert pairs >= {("prior", "DLS + locking"), ("ours", "DLS + locking"),
                      ("ours", "DLS + locking, limit gain 5, zone 0.3")}
-    assert len(res["rows"]) == 2 * len(E.FOLD_VARIANTS)
+    assert len(res["rows"]) == 2 * len(diagnostics.FOLD_VARIANTS)
     for r in res["rows"]:
         assert len(r["unreached"]) == len(r["unreached_joints_at_limit"]) and 0 <= r["success"] <= r["reached"] <= 1
         assert set(res["never_reached"]) <= set(r["unreached"])
@@ -267,53 +272,54 @@ def test_folds_diagnostic(tmp_path):
 
 
 def test_yaw_winding_is_the_joint_sum_relative_to_the_goal(rng):
-    g = E._goal_q()
-    assert E.yaw_winding(g) == 0.0 and not E.wrapped(g)
-    q = rng.uniform(E.Q_LOWER, E.Q_UPPER, size=(50, 5))
-    w = E.yaw_winding(q)
+    g = scene._goal_q()
+    assert diagnostics.yaw_winding(g) == 0.0 and not diagnostics.wrapped(g)
+    q = rng.uniform(scene.Q_LOWER, scene.Q_UPPER, size=(50, 5))
+    w = diagnostics.yaw_winding(q)
     assert w.shape == (50,)
     # the winding is the tool's yaw relative to the goal, up to whole turns
-    rel = np.array([E.tool_se2(x)[2] for x in q]) - E.tool_se2(g)[2]
+    rel = np.array([scene.tool_se2(x)[2] for x in q]) - scene.tool_se2(g)[2]
     np.testing.assert_allclose(np.angle(np.exp(1j * (w - rel))), 0.0, atol=1e-12)
-    np.testing.assert_array_equal(E.wrapped(q), np.abs(w) > np.pi)
+    np.testing.assert_array_equal(diagnostics.wrapped(q), np.abs(w) > np.pi)
 
 
 def test_a_field_of_the_chart_leaves_a_wrapped_arm_one_turn_off(tmp_path):
     """From a wrapped start the prior and a (briefly trained) ours turn the tool by less than pi: the arm ends a
     whole turn from the goal posture, short of the hole; the per-start RRT plan tracked by the same controller
     unwinds it and succeeds."""
-    starts = E.evaluation_starts(3)
-    assert E.wrapped(starts[2]) and not E.wrapped(starts[0])
-    prior = E.prior_field(E.goal_pose())
+    starts = evaluation.evaluation_starts(3)
+    assert diagnostics.wrapped(starts[2]) and not diagnostics.wrapped(starts[0])
+    prior = models.prior_field(scene.goal_pose())
     torch.manual_seed(0)
-    ours = E.ours_field(E.goal_pose())
-    data = E.load_demonstrations(100)
+    ours = models.ours_field(scene.goal_pose())
+    data = planning.load_demonstrations(100)
     from liesvf.train import fit
 
-    fit(ours, E.se2_demonstrations(data["q"][:10], data["dt"]), steps=20, seed=0, progress=False,
+    fit(ours, planning.se2_demonstrations(data["q"][:10], data["dt"]), steps=20, seed=0, progress=False,
         val_trajectories=[])
     for name, m in (("prior", prior), ("ours", ours)):
         m.export(str(tmp_path / f"{name}.safetensors"))
         field = liesvf.VectorField.load(str(tmp_path / f"{name}.safetensors"))
-        q = simulate(E.planar_robot(), field.task_field(), starts[2], rate=50.0, seconds=12.0,
-                     **dict(E.CONTROLLER, home=E._goal_q()))["q"]
-        rel = np.angle(np.exp(1j * E.yaw_winding(q)))
+        q = simulate(scene.planar_robot(), field.task_field(), starts[2], rate=50.0, seconds=12.0,
+                     **dict(evaluation.CONTROLLER, home=scene._goal_q()))["q"]
+        rel = np.angle(np.exp(1j * diagnostics.yaw_winding(q)))
         assert np.all(np.abs(np.diff(rel)) < 1.0)                  # never crosses the cut at +-pi
-        assert abs(abs(E.yaw_winding(q[-1])) - 2 * np.pi) < 0.5 and not E.evaluate_runs([q])[0]["reached"]
-    q = E.track_plan(starts[2])
-    assert q is not None and E.evaluate_runs([q])[0]["success"] and abs(E.yaw_winding(q[-1])) < 0.1
+        assert abs(abs(diagnostics.yaw_winding(q[-1])) - 2 * np.pi) < 0.5
+        assert not evaluation.evaluate_runs([q])[0]["reached"]
+    q = diagnostics.track_plan(starts[2])
+    assert q is not None and evaluation.evaluate_runs([q])[0]["success"] and abs(diagnostics.yaw_winding(q[-1])) < 0.1
 
 
 def test_folded_reach_gap_is_a_real_bound():
-    assert E.folded_reach_gap(0, restarts=10) < 1e-3      # the optimiser finds the goal itself at zero turns
-    assert E.folded_reach_gap(1, restarts=30) > 0.6 and E.folded_reach_gap(-1, restarts=30) > 0.6
+    assert diagnostics.folded_reach_gap(0, restarts=10) < 1e-3      # the optimiser finds the goal itself at zero turns
+    assert diagnostics.folded_reach_gap(1, restarts=30) > 0.6 and diagnostics.folded_reach_gap(-1, restarts=30) > 0.6
 
 
 def test_winding_diagnostic(tmp_path):
     recs = [{"model": m, "percent": 10.0, "index": i, "reached": i != 2, "success": i == 0} for m in ("ours", "prior")
             for i in range(3)]
     (tmp_path / "results.json").write_text(json.dumps({"records": recs}))
-    res = E.winding(str(tmp_path / "w"), n_starts=3, results=str(tmp_path / "results.json"), restarts=5)
+    res = diagnostics.winding(str(tmp_path / "w"), n_starts=3, results=str(tmp_path / "results.json"), restarts=5)
     assert res["wrapped"] == [1, 2] and len(res["tracked_plan"]) == 3 and res["folded_reach_gap_m"] > 0.6
     row = [r for r in res["by_model"] if r["model"] == "ours"][0]
     assert (row["wrapped"], row["wrapped_reached"], row["others_reached"], row["others_success"]) == (2, 1, 1, 1)

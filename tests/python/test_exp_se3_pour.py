@@ -17,10 +17,19 @@ import liesvf
 from liesvf import _core
 from liesvf.control import simulate
 from liesvf.data import rpy_to_matrix
-from liesvf.experiments import se3_pour as sp
+from liesvf.experiments.se3_pour import run
+from liesvf.experiments.se3_pour.closed_loop import CONTROLLER, lockstep_simulate
+from liesvf.experiments.se3_pour.experiment import SETTINGS
+from liesvf.experiments.se3_pour.failures import ARM_CLASSES, FAILURE_CLASSES, diagnose
+from liesvf.experiments.se3_pour.models import (MODELS, EulerAngleField, euler_coordinates, euler_rate_matrix,
+                                                euler_training_data, rpy_from_matrix)
+from liesvf.experiments.se3_pour.starts import (FAR_POSITION, FAR_ROTATION, PUSH_TIMES, START_SETS, kuka, moved_target,
+                                                start_sets)
+from liesvf.experiments.se3_pour.twist import PyTwistField, vector_field_twist_fn
 from liesvf.lie import SO3
-from liesvf.models import StableVectorField
-from liesvf.pouring import KUKA_TIP, PAPER_INITIAL_CONFIGURATIONS, pouring_task
+from liesvf.field.model import StableVectorField
+from liesvf.control.robots import KUKA_TIP
+from liesvf.experiments.pouring_task import PAPER_INITIAL_CONFIGURATIONS, pouring_task
 
 
 @pytest.fixture(scope="module")
@@ -30,7 +39,7 @@ def task():
 
 @pytest.fixture(scope="module")
 def robot():
-    return sp.kuka()
+    return kuka()
 
 
 @pytest.fixture(scope="module")
@@ -47,7 +56,7 @@ def field(task, tmp_path_factory):
 
 def _starts(task):
     """Two close starts, one pushed, one with a target change (the experiment's events)."""
-    H2 = sp.moved_target(task.target)
+    H2 = moved_target(task.target)
     return [{"q0": PAPER_INITIAL_CONFIGURATIONS[0], "pushes": [], "target_changes": []},
             {"q0": PAPER_INITIAL_CONFIGURATIONS[3], "pushes": [(0.5, np.linspace(-0.2, 0.2, 7))],
              "target_changes": []},
@@ -58,7 +67,7 @@ def _starts(task):
 # the Euler-angle baseline
 def test_rpy_round_trip(rng):
     rpy = np.c_[rng.uniform(-math.pi, math.pi, 200), rng.uniform(-1.5, 1.5, 200), rng.uniform(-math.pi, math.pi, 200)]
-    back = sp.rpy_from_matrix(torch.as_tensor(rpy_to_matrix(rpy))).numpy()
+    back = rpy_from_matrix(torch.as_tensor(rpy_to_matrix(rpy))).numpy()
     assert np.abs(back - rpy).max() < 1e-12
 
 
@@ -70,7 +79,7 @@ def test_euler_rate_matrix_by_finite_differences(rng):
         R = rpy_to_matrix(rpy)
         # R(rpy + h rate) = Exp(h omega) R(rpy): central difference of the world-frame rotation
         omega = (SO3.log(rpy_to_matrix(rpy + h * rate) @ R.T) - SO3.log(rpy_to_matrix(rpy - h * rate) @ R.T)) / (2 * h)
-        E = sp.euler_rate_matrix(torch.as_tensor(rpy)).numpy()
+        E = euler_rate_matrix(torch.as_tensor(rpy)).numpy()
         assert np.abs(E @ rate - omega).max() < 1e-7
         assert abs(np.linalg.det(E) - math.cos(rpy[1])) < 1e-12
 
@@ -78,7 +87,7 @@ def test_euler_rate_matrix_by_finite_differences(rng):
 def test_euler_field_drives_its_own_coordinates(task, rng):
     """Moving the pose along the field's twist changes e = euler_coordinates at the rate the R^6 field gives."""
     torch.manual_seed(0)
-    m = sp.EulerAngleField(task.target, task.bounds, hidden=16)
+    m = EulerAngleField(task.target, task.bounds, hidden=16)
     m.core.double().eval()
     H = torch.as_tensor(task.target)
     h = 1e-6
@@ -89,20 +98,20 @@ def test_euler_field_drives_its_own_coordinates(task, rng):
             X = task.target @ liesvf.SE3.exp(xi)
             v = m.velocity(torch.as_tensor(X)[None], H)[0].numpy()
             Xp, Xm = liesvf.field.move("SE3", X, v, h), liesvf.field.move("SE3", X, v, -h)
-            e = lambda Y: sp.euler_coordinates(torch.as_tensor(Y)[None], H)[0].numpy()
-            e_dot = m.core.chart_velocity(sp.euler_coordinates(torch.as_tensor(X)[None], H))[0].numpy()
+            e = lambda Y: euler_coordinates(torch.as_tensor(Y)[None], H)[0].numpy()
+            e_dot = m.core.chart_velocity(euler_coordinates(torch.as_tensor(X)[None], H))[0].numpy()
             assert np.abs((e(Xp) - e(Xm)) / (2 * h) - e_dot).max() < 1e-6 * max(1.0, np.abs(e_dot).max())
 
 
 def test_euler_training_data_matches_the_demo_velocities(task):
     """The rates in Euler coordinates, mapped through E and R_H, are the demos' [p_dot; omega] (to O(dt))."""
-    e, rate, index = sp.euler_training_data(task.demos, task.target)
+    e, rate, index = euler_training_data(task.demos, task.target)
     assert e.shape == rate.shape == (len(task.demos), 6)
     RH = torch.as_tensor(task.target[:3, :3])
     p_dot = (RH @ rate[:, :3].unsqueeze(-1)).squeeze(-1).numpy()
     assert np.abs(p_dot - task.demos.velocities[:, :3]).max() < 1e-9
-    rpy = sp.rpy_from_matrix(torch.as_tensor(task.demos.poses[:, :3, :3]))
-    omega = (sp.euler_rate_matrix(rpy) @ rate[:, 3:].unsqueeze(-1)).squeeze(-1).numpy()
+    rpy = rpy_from_matrix(torch.as_tensor(task.demos.poses[:, :3, :3]))
+    omega = (euler_rate_matrix(rpy) @ rate[:, 3:].unsqueeze(-1)).squeeze(-1).numpy()
     ok = np.cos(rpy[:, 1].numpy()) > 0.2          # away from gimbal lock the finite differences agree
     err = np.linalg.norm(omega - task.demos.velocities[:, 3:], axis=1)[ok]
     assert np.median(err) < 0.02 * np.median(np.linalg.norm(task.demos.velocities[ok, 3:], axis=1)) + 1e-6
@@ -112,12 +121,12 @@ def test_euler_training_data_matches_the_demo_velocities(task):
 # Python-implemented fields in the C++ controller
 def test_python_field_through_simulate_matches_the_cpp_field(robot, task, field):
     """The trampoline (GIL taken inside the GIL-free C++ loop) evaluates the same field: identical runs."""
-    py_field = sp.PyTwistField(sp.vector_field_twist_fn(field), task.target)
+    py_field = PyTwistField(vector_field_twist_fn(field), task.target)
     for s in _starts(task):
         a = simulate(robot, field.task_field(), s["q0"], rate=200.0, seconds=1.5, pushes=s["pushes"],
-                     target_changes=s["target_changes"], **sp.CONTROLLER)
+                     target_changes=s["target_changes"], **CONTROLLER)
         b = simulate(robot, py_field, s["q0"], rate=200.0, seconds=1.5, pushes=s["pushes"],
-                     target_changes=s["target_changes"], **sp.CONTROLLER)
+                     target_changes=s["target_changes"], **CONTROLLER)
         assert np.all(b["fault"] == "none")
         assert np.abs(a["q"] - b["q"]).max() < 1e-12
         assert np.abs(a["command"] - b["command"]).max() < 1e-12
@@ -125,11 +134,11 @@ def test_python_field_through_simulate_matches_the_cpp_field(robot, task, field)
 
 def test_lockstep_simulate_reproduces_simulate(robot, task, field):
     starts = _starts(task)
-    batch = sp.lockstep_simulate(robot, sp.vector_field_twist_fn(field), task.target, starts, 200.0, 1.5,
-                                 diag_rows=5, **sp.CONTROLLER)
+    batch = lockstep_simulate(robot, vector_field_twist_fn(field), task.target, starts, 200.0, 1.5,
+                              diag_rows=5, **CONTROLLER)
     for s, b in zip(starts, batch):
         a = simulate(robot, field.task_field(), s["q0"], rate=200.0, seconds=1.5, pushes=s["pushes"],
-                     target_changes=s["target_changes"], **sp.CONTROLLER)
+                     target_changes=s["target_changes"], **CONTROLLER)
         assert np.abs(a["t"] - b["t"]).max() < 1e-12
         assert np.abs(a["q"] - b["q"]).max() < 1e-12
         assert np.abs(a["command"] - b["command"]).max() < 1e-12
@@ -139,7 +148,7 @@ def test_lockstep_simulate_reproduces_simulate(robot, task, field):
         assert list(a["fault"]) == list(b["fault"])
         assert np.abs(a["target"][-1] - b["final_target"]).max() == 0.0
         # the diagnostics recorded in the loop are the controller's at those rows
-        d = sp.diagnose(robot, field.task_field(), {**a, "final_target": a["target"][-1]}, 5, **sp.CONTROLLER)
+        d = diagnose(robot, field.task_field(), {**a, "final_target": a["target"][-1]}, 5, **CONTROLLER)
         for key in d:
             assert np.abs(d[key] - b["diag"][key]).max() < 1e-12, key
 
@@ -194,9 +203,9 @@ def test_python_field_outlives_its_last_python_reference(robot, task):
 # ---------------------------------------------------------------------------------------------------------------
 # start sets
 def test_start_sets(robot, task, repo_dir):
-    starts = sp.start_sets(robot, task.target, 12)
-    by = {name: [s for s in starts if s["set"] == name] for name in sp.START_SETS}
-    assert [len(by[n]) for n in sp.START_SETS] == [10, 10, 12, 10, 10]
+    starts = start_sets(robot, task.target, 12)
+    by = {name: [s for s in starts if s["set"] == name] for name in START_SETS}
+    assert [len(by[n]) for n in START_SETS] == [10, 10, 12, 10, 10]
     lo, hi = robot.joint_limits.lower, robot.joint_limits.upper
     model = pin.buildModelFromUrdf(os.path.join(repo_dir, "urdf", "kuka_lwr4.urdf"))
     data = model.createData()
@@ -206,25 +215,25 @@ def test_start_sets(robot, task, repo_dir):
         assert np.all(s["q0"] > lo) and np.all(s["q0"] < hi)
         pin.framesForwardKinematics(model, data, s["q0"])
         X = data.oMf[fid].homogeneous
-        assert np.linalg.norm(X[:3, 3] - H[:3, 3]) > sp.FAR_POSITION
-        assert np.linalg.norm(pin.log3(H[:3, :3].T @ X[:3, :3])) > sp.FAR_ROTATION
+        assert np.linalg.norm(X[:3, 3] - H[:3, 3]) > FAR_POSITION
+        assert np.linalg.norm(pin.log3(H[:3, :3].T @ X[:3, :3])) > FAR_ROTATION
     for s in by["random"]:
         assert np.all(s["q0"] >= lo) and np.all(s["q0"] <= hi)
     assert np.array_equal(np.stack([s["q0"] for s in by["close"]]), PAPER_INITIAL_CONFIGURATIONS)
-    assert all(len(s["pushes"]) == len(sp.PUSH_TIMES) for s in by["push"])
+    assert all(len(s["pushes"]) == len(PUSH_TIMES) for s in by["push"])
     assert all(len(s["target_changes"]) == 1 for s in by["target_change"])
     # fixed: the same for every call (model and seed)
-    again = sp.start_sets(robot, task.target, 12)
+    again = start_sets(robot, task.target, 12)
     assert all(np.array_equal(a["q0"], b["q0"]) for a, b in zip(starts, again))
 
 
 def test_run_rejects_bad_arguments(tmp_path):
     with pytest.raises(ValueError):
-        sp.run(str(tmp_path), quick=True, shapes=["Angle"])
+        run(str(tmp_path), quick=True, shapes=["Angle"])
     with pytest.raises(ValueError):
-        sp.run(str(tmp_path), quick=True, models=["nope"])
+        run(str(tmp_path), quick=True, models=["nope"])
     with pytest.raises(ValueError):
-        sp.run(str(tmp_path), quick=True, seeds=0)
+        run(str(tmp_path), quick=True, seeds=0)
 
 
 # ---------------------------------------------------------------------------------------------------------------
@@ -232,23 +241,23 @@ def test_run_rejects_bad_arguments(tmp_path):
 def test_quick_run(tmp_path):
     """``liesvf experiment se3-pour --quick``: what the measurements support (see docs/results.md)."""
     out = str(tmp_path / "se3-pour")
-    res = sp.run(out, quick=True)
+    res = run(out, quick=True)
     for name in ("results.json", "results.md", "paths.png", "errors.png", "success.png"):
         assert os.path.getsize(os.path.join(out, name)) > 0, name
     with open(os.path.join(out, "results.json")) as f:
         stored = json.load(f)
     assert stored["summary"] == json.loads(json.dumps(res["summary"]))
     summary = {(r["model"], r["set"]): r for r in res["summary"]}
-    n = {"close": 10, "far": 10, "random": sp.SETTINGS["quick"]["n_random"], "push": 10, "target_change": 10}
-    for model in sp.MODELS:
-        for name in sp.START_SETS:
+    n = {"close": 10, "far": 10, "random": SETTINGS["quick"]["n_random"], "push": 10, "target_change": 10}
+    for model in MODELS:
+        for name in START_SETS:
             assert summary[model, name]["runs"] == n[name]
     table = "\n".join(f"{m:6s} {s:14s} {summary[m, s]['successes']}/{summary[m, s]['runs']} "
-                      f"{summary[m, s]['failures']}" for m in sp.MODELS for s in sp.START_SETS)
+                      f"{summary[m, s]['failures']}" for m in MODELS for s in START_SETS)
     print("\n" + table)
     for r in res["records"]:
         assert (r["failure"] is None) == r["success"], r
-        assert r["failure"] is None or r["failure"] in sp.FAILURE_CLASSES
+        assert r["failure"] is None or r["failure"] in FAILURE_CLASSES
         assert math.isfinite(r["final_position_error"]) and math.isfinite(r["final_rotation_error"])
     ours = [r for r in res["records"] if r["model"] == "ours"]
     # ours reaches the target from all of the paper's starts, also when pushed or when the target moves
@@ -256,13 +265,13 @@ def test_quick_run(tmp_path):
         assert summary["ours", name]["successes"] == 10, table
     # the field alone converges from every start (global stability); every closed-loop failure is the arm's
     assert all(r["field_alone_success"] for r in ours), table
-    assert all(r["failure"] in (None,) + sp.ARM_CLASSES for r in ours), table
+    assert all(r["failure"] in (None,) + ARM_CLASSES for r in ours), table
     # the stability audit of the exported field (liesvf check): no random start on SE(3) fails
     (info,) = [j["info"] for j in res["jobs"] if j["info"]["model"] == "ours"]
-    assert info["audit_starts"] == sp.SETTINGS["quick"]["audit_starts"]
+    assert info["audit_starts"] == SETTINGS["quick"]["audit_starts"]
     assert info["audit_failures"] == 0, info
     assert info["audit_worst_position"] < 1e-3 and info["audit_worst_rotation"] < 1e-3, info
-    assert info["audit_dt"] == 1.0 / sp.SETTINGS["quick"]["rate"] and 0 < info["audit_max_speed"] < math.inf
+    assert info["audit_dt"] == 1.0 / SETTINGS["quick"]["rate"] and 0 < info["audit_max_speed"] < math.inf
     assert info["conditioning"]["slope_min"] > 0
     # every model's held-out reproduction is measured (ours also against its straight-line prior)
     for j in res["jobs"]:

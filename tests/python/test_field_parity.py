@@ -1,4 +1,4 @@
-"""Torch model (liesvf.models.StableVectorField, float64) <-> exported file evaluated in C++ (liesvf.VectorField):
+"""Torch model (liesvf.field.model.StableVectorField, float64) <-> exported file evaluated in C++ (liesvf.VectorField):
 the same velocities, latents, potentials, charts and flow Jacobians to 1e-9 relative, for every group, inside and
 outside the domain, with the stored goal and with a moved one."""
 import numpy as np

@@ -17,7 +17,7 @@ import sys, numpy as np, torch
 torch.set_num_threads(1)
 from liesvf import lie
 from liesvf.data import Demonstrations
-from liesvf.models import StableVectorField
+from liesvf.field.model import StableVectorField
 from liesvf.train import fit
 rng = np.random.default_rng(0)
 trajs = []

@@ -1,9 +1,11 @@
-"""The Python package's layers (lie <- field <- control, as the C++ side): every old import path still gives the
-same object as the new one, the packages re-export what the old modules did, and the lower layers do not import the
-higher ones."""
+"""The Python package's layout: one import path per name (the old, forwarding paths are gone), no deprecated names,
+and layers that never import upward (core <- lie <- field <- control <- tools, as docs/architecture.md states) or
+in a circle, for every module and every import in it (at module level or inside a function)."""
 import ast
 import importlib
+import importlib.util
 import os
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -13,78 +15,146 @@ import pytest
 import liesvf
 
 PACKAGE = Path(liesvf.__file__).resolve().parent
+REPO = PACKAGE.parent.parent if (PACKAGE.parent.parent / "cpp").is_dir() else None
 
-# (old module, name, new module): the old path must give the very object of the new one
-MOVED = [
-    *[("liesvf.models", n, "liesvf.field.model") for n in ("StableVectorField", "FLOWS", "ArrayLike", "_as_target")],
-    ("liesvf.models", "SpectralLinear", "liesvf.field.euler_flow"),
-    *[("liesvf.models", n, "liesvf.field.file_format")
-      for n in ("FORMAT_NAME", "FORMAT_VERSION", "FORMAT_VERSION_SPLINE", "FORMAT_VERSION_SPEED", "atomic_write")],
-    ("liesvf.models", "SpeedFactor", "liesvf.field.speed_factor"),
-    ("liesvf.models", "SplineCouplingFlow", "liesvf.field.spline_flow"),
-    *[("liesvf.spline", n, "liesvf.field.spline_flow")
-      for n in ("SplineCouplingFlow", "spline_certificate", "BETA_FACTOR_SLOPE", "_sigma_max_2x2")],
-    *[("liesvf.speed_factor", n, "liesvf.field.speed_factor") for n in ("SpeedFactor", "check_speed_range")],
-    *[("liesvf.lie.torch", n, "liesvf.field.chart")
-      for n in ("chart_log", "chart_exp", "chart_differential", "_group", "_POSE", "_DIM", "_like")],
-    ("liesvf.field", "VectorField", "liesvf.field.evaluator"),
-    *[("liesvf.field", n, "liesvf.field.task_space")
-      for n in ("TaskSpaceField", "SE3FieldAdapter", "SE2FieldAdapter", "make_task_field")],
-    *[("liesvf.field", n, "liesvf.field.motion") for n in ("move", "rollout")],
-    ("liesvf.control", "simulate", "liesvf.control.kinematic"),
-    *[("liesvf.mujoco_sim", n, "liesvf.control.mujoco")
-      for n in ("MujocoArm", "PhysicsParams", "mujoco_urdf", "simulate_mujoco", "_require", "_origin",
-                "_rpy_aligning_z", "_efforts")],
-    *[("liesvf.robots", n, "liesvf.control.robots") for n in ("NAMES", "PANDA_URDF", "model")],
-    *[("liesvf", n, "liesvf.field.evaluator") for n in ("VectorField",)],
-    *[("liesvf", n, "liesvf.field.task_space")
-      for n in ("TaskSpaceField", "SE3FieldAdapter", "SE2FieldAdapter", "make_task_field", "LogLinearField")],
-    *[("liesvf", n, "liesvf.control.robot") for n in ("Robot", "JointLimits")],
-    *[("liesvf", n, "liesvf.control.controller") for n in ("VelocityController", "ControllerParams", "Fault")],
-]
+#: Modules that forwarded to a layer's module, removed: nothing may import them, and they must not come back.
+GONE_MODULES = ["liesvf.models", "liesvf.spline", "liesvf.speed_factor", "liesvf.mujoco_sim", "liesvf.robots",
+                "liesvf.pouring", "liesvf.audit", "liesvf.reproduction"]
+#: Forwarding headers of the C++ side, removed (each class has its layer header: liesvf/field/..., liesvf/control/...).
+GONE_HEADERS = ["vector_field.hpp", "controller.hpp", "robot.hpp", "sim.hpp", "rate_loop.hpp", "realtime_buffer.hpp",
+                "safetensors.hpp", "task_field.hpp", "analytic_field.hpp"]
+#: The layers, lowest first: a module may import its own layer and the ones before it only.
+LAYERS = {"core": 0, "lie": 1, "field": 2, "control": 3, "tools": 4}
+CORE = ("liesvf._core", "liesvf.groups", "liesvf.extras")
 
 
-@pytest.mark.parametrize("old, name, new", MOVED, ids=[f"{o}.{n}" for o, n, _ in MOVED])
-def test_old_path_gives_the_same_object(old, name, new):
-    assert getattr(importlib.import_module(old), name) is getattr(importlib.import_module(new), name)
+def layer_of(module: str) -> str:
+    """The layer of a module of the package (``liesvf`` itself, which gathers the public names, is a tool)."""
+    if module in CORE:
+        return "core"
+    parts = module.split(".")
+    if len(parts) > 1 and parts[1] in ("lie", "field", "control"):
+        return parts[1]
+    return "tools"
 
 
-def test_from_imports_of_the_old_paths():
-    from liesvf.control import simulate
-    from liesvf.field import VectorField, move, rollout
-    from liesvf.lie.torch import chart_differential, chart_exp, chart_log  # lazy re-export (PEP 562)
-
-    from liesvf.control.kinematic import simulate as simulate_new
-    from liesvf.field.chart import chart_differential as cd, chart_exp as ce, chart_log as cl
-    from liesvf.field.motion import move as move_new, rollout as rollout_new
-
-    assert (simulate, VectorField, move, rollout) == (simulate_new, liesvf._core.VectorField, move_new, rollout_new)
-    assert (chart_log, chart_exp, chart_differential) == (cl, ce, cd)
-
-
-def test_packages_export_what_the_modules_did():
-    import liesvf.control
-    import liesvf.field
-
-    assert liesvf.field.__all__ == ["VectorField", "TaskSpaceField", "SE3FieldAdapter", "SE2FieldAdapter",
-                                    "make_task_field", "move", "rollout"]
-    assert liesvf.control.__all__ == ["simulate"]
-    assert callable(liesvf.field.rollout) and callable(liesvf.control.simulate)
-    from liesvf.lie import torch as lt
-
-    assert {"chart_log", "chart_exp", "chart_differential"} <= set(lt.__all__) and "chart_log" in dir(lt)
-    with pytest.raises(AttributeError):
-        lt.no_such_name
+def _all_modules():
+    """(module name, path) of every Python module of the package, sub-packages included."""
+    out = []
+    for path in sorted(PACKAGE.rglob("*.py")):
+        rel = path.relative_to(PACKAGE.parent).with_suffix("")
+        parts = list(rel.parts)
+        if parts[-1] == "__init__":
+            parts = parts[:-1]
+        out.append((".".join(parts), path))
+    return out
 
 
-def test_classes_live_at_importable_module_paths():
-    """What torch.save / pickle would record: ``cls.__module__`` is importable and gives the class back."""
-    from liesvf.baselines import CouplingFlowField
-    from liesvf.field.model import StableVectorField
-    from liesvf.field.spline_flow import SplineCouplingFlow
+def _is_module(name: str) -> bool:
+    return name in _MODULE_NAMES or name == "liesvf._core"
 
-    for cls in (StableVectorField, SplineCouplingFlow, CouplingFlowField):
-        assert getattr(importlib.import_module(cls.__module__), cls.__qualname__) is cls
+
+def _imports(module: str, path: Path):
+    """Every package module that ``path`` imports, anywhere in it (module level, functions, branches)."""
+    package = module.split(".") if path.stem == "__init__" else module.split(".")[:-1]
+    out = set()
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.Import):
+            names = [a.name for a in node.names]
+        elif isinstance(node, ast.ImportFrom):
+            base = package[:len(package) - node.level + 1] if node.level else []
+            mod = ".".join(base + ([node.module] if node.module else []))
+            # ``from pkg import name``: the submodule pkg.name where there is one, else pkg itself
+            names = [f"{mod}.{a.name}" if _is_module(f"{mod}.{a.name}") else mod for a in node.names]
+        else:
+            continue
+        for name in names:
+            if name == "liesvf" or name.startswith("liesvf."):
+                # the deepest package module the name refers to
+                while name and not _is_module(name) and name != "liesvf":
+                    name = name.rpartition(".")[0]
+                out.add(name)
+    out.discard(module)
+    return out
+
+
+_MODULE_NAMES = {name for name, _ in _all_modules()}
+GRAPH = {name: _imports(name, path) for name, path in _all_modules()}
+
+
+@pytest.mark.parametrize("module", GONE_MODULES)
+def test_forwarding_modules_are_gone(module):
+    assert importlib.util.find_spec(module) is None, f"{module} is back"
+    users = [m for m, deps in GRAPH.items() if module in deps or any(d.startswith(module + ".") for d in deps)]
+    assert not users, f"{users} import {module}"
+
+
+@pytest.mark.skipif(REPO is None, reason="needs the source tree (cpp/include)")
+def test_forwarding_headers_are_gone_and_nothing_includes_them():
+    include = REPO / "cpp" / "include" / "liesvf"
+    assert not [h for h in GONE_HEADERS if (include / h).exists()]
+    pattern = re.compile(r'#include\s*[<"]liesvf/(' + "|".join(re.escape(h) for h in GONE_HEADERS) + r')[>"]')
+    sources = [p for d in ("cpp", "bindings", "tests", "benchmarks", "examples") for p in (REPO / d).rglob("*")
+               if p.suffix in (".hpp", ".cpp", ".h")]
+    assert sources
+    bad = [str(p.relative_to(REPO)) for p in sources if pattern.search(p.read_text(errors="replace"))]
+    assert not bad, f"{bad} include a removed forwarding header"
+
+
+@pytest.mark.skipif(REPO is None, reason="needs the source tree")
+def test_no_deprecated_names_are_left():
+    """Nothing is released, so nothing is kept under an old name: no [[deprecated]] in C++, no DeprecationWarning
+    raised by the package."""
+    cpp = [p for d in ("cpp", "bindings") for p in (REPO / d).rglob("*") if p.suffix in (".hpp", ".cpp")]
+    assert not [str(p) for p in cpp if "[[deprecated" in p.read_text()]
+    py = [p for _, p in _all_modules() if "DeprecationWarning" in p.read_text()]
+    assert not py, f"{py} still warn about deprecated names"
+
+
+def test_no_module_imports_a_later_layer():
+    assert len(GRAPH) > 40 and all(layer_of(m) in LAYERS for m in GRAPH)
+    bad = [f"{m} ({layer_of(m)}) imports {d} ({layer_of(d)})" for m, deps in sorted(GRAPH.items()) for d in sorted(deps)
+           if LAYERS[layer_of(d)] > LAYERS[layer_of(m)]]
+    assert not bad, "\n".join(bad)
+
+
+def test_import_graph_has_no_circle():
+    """Tarjan's strongly connected components of the module graph: every component is one module. A package's
+    ``__init__`` importing its own submodules is an edge like any other."""
+    index, low, stack, on_stack, circles, counter = {}, {}, [], set(), [], [0]
+
+    def visit(v):
+        index[v] = low[v] = counter[0]
+        counter[0] += 1
+        stack.append(v)
+        on_stack.add(v)
+        for w in GRAPH.get(v, ()):
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in on_stack:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            component = []
+            while True:
+                w = stack.pop()
+                on_stack.discard(w)
+                component.append(w)
+                if w == v:
+                    break
+            if len(component) > 1:
+                circles.append(sorted(component))
+
+    for v in sorted(GRAPH):
+        if v not in index:
+            visit(v)
+    assert not circles, f"import circles: {circles}"
+
+
+def test_the_graph_sees_function_level_imports():
+    """The checks above would miss a circle hidden in a function if the graph skipped those imports."""
+    assert "liesvf.measure" in GRAPH["liesvf.cli"]          # cmd_check imports it inside the function
+    assert "liesvf.field.chart" in GRAPH["liesvf.measure"]  # straight_line_prior imports it inside the function
 
 
 _LAYER_CHECK = r"""
@@ -109,17 +179,16 @@ def _layer_check(modules, forbidden):
     assert run.returncode == 0, run.stdout + run.stderr
 
 
-def _submodules(layer):
-    return [f"liesvf.{layer}"] + sorted(f"liesvf.{layer}.{p.stem}" for p in (PACKAGE / layer).glob("*.py")
-                                        if p.stem != "__init__")
+def _layer_modules(layer):
+    return sorted(m for m in GRAPH if layer_of(m) == layer and m != "liesvf._core")
 
 
-def test_lie_does_not_import_field_or_control():
-    _layer_check(["liesvf.lie", "liesvf.lie.torch"], ["liesvf.field", "liesvf.control"])
-
-
-def test_field_does_not_import_control():
-    _layer_check(_submodules("field"), ["liesvf.control"])
+@pytest.mark.parametrize("layer, forbidden", [("lie", ["liesvf.field", "liesvf.control"]),
+                                              ("field", ["liesvf.control"])])
+def test_importing_a_layer_loads_no_later_layer(layer, forbidden):
+    """At run time too: importing every module of the layer (the bare package, so liesvf/__init__ does not pull
+    the rest in) loads no module of a later layer."""
+    _layer_check(_layer_modules(layer), forbidden + [m for m in GRAPH if layer_of(m) == "tools" and m != "liesvf"])
 
 
 def test_import_liesvf_stays_light():
@@ -131,38 +200,26 @@ def test_import_liesvf_stays_light():
     assert run.returncode == 0, run.stdout + run.stderr
 
 
-def _module_level_imports(path):
-    """Modules imported by ``path`` outside functions (what runs when it is imported), as absolute names."""
-    rel = path.relative_to(PACKAGE.parent).with_suffix("")
-    parts = list(rel.parts)
-    if parts[-1] == "__init__":
-        parts = parts[:-1]
-    package = parts if path.stem == "__init__" else parts[:-1]
-    out = []
+def test_packages_export_what_their_docstrings_name():
+    import liesvf.control
+    import liesvf.field
 
-    def visit(nodes):
-        for node in nodes:
-            if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef, ast.Lambda)):
-                continue
-            if isinstance(node, ast.Import):
-                out.extend(a.name for a in node.names)
-            elif isinstance(node, ast.ImportFrom):
-                base = package[:len(package) - node.level + 1] if node.level else []
-                mod = ".".join(base + ([node.module] if node.module else []))
-                out.extend([mod] + [f"{mod}.{a.name}" for a in node.names])
-            else:
-                visit(ast.iter_child_nodes(node))
-
-    visit(ast.parse(path.read_text()).body)
-    return out
+    assert liesvf.field.__all__ == ["VectorField", "TaskSpaceField", "SE3FieldAdapter", "SE2FieldAdapter",
+                                    "make_task_field", "move", "rollout"]
+    assert liesvf.control.__all__ == ["simulate"]
+    for pkg in (liesvf.field, liesvf.control):
+        for name in pkg.__all__:
+            assert name in pkg.__doc__, f"{pkg.__name__}.{name} is not named in its docstring"
 
 
-@pytest.mark.parametrize("layer, forbidden", [("lie", ("liesvf.field", "liesvf.control")),
-                                              ("field", ("liesvf.control",))])
-def test_no_upward_imports_in_the_sources(layer, forbidden):
-    for path in sorted((PACKAGE / layer).glob("*.py")):
-        bad = [m for m in _module_level_imports(path) if any(m == f or m.startswith(f + ".") for f in forbidden)]
-        assert not bad, f"{path.name} imports {bad} at module level"
+def test_classes_live_at_importable_module_paths():
+    """What torch.save / pickle would record: ``cls.__module__`` is importable and gives the class back."""
+    from liesvf.baselines import CouplingFlowField
+    from liesvf.field.model import StableVectorField
+    from liesvf.field.spline_flow import SplineCouplingFlow
+
+    for cls in (StableVectorField, SplineCouplingFlow, CouplingFlowField):
+        assert getattr(importlib.import_module(cls.__module__), cls.__qualname__) is cls
 
 
 def test_group_table_comes_from_cpp_and_agrees_with_the_lie_maps():
@@ -260,9 +317,9 @@ def test_s2_argument_order_is_the_same_in_numpy_and_torch():
     np.testing.assert_allclose(lt.S2.log(lt.S2.exp(torch.from_numpy(v))).numpy(), nl.S2.log(nl.S2.exp(v)), atol=1e-12)
 
 
-def test_torch_argument_names_are_numpys_and_the_old_ones_still_work():
-    """lt.so3_exp(xi), lt.se3_log(X), ... : every torch group map takes numpy's argument name (liesvf.lie); the
-    names of before (w, r, h, m) still work, with a DeprecationWarning, and give the same result."""
+def test_torch_argument_names_are_numpys():
+    """lt.so3_exp(xi), lt.se3_log(X), ... : every torch group map takes numpy's argument names (liesvf.lie), and
+    only those."""
     import inspect
 
     import torch
@@ -274,9 +331,5 @@ def test_torch_argument_names_are_numpys_and_the_old_ones_still_work():
         for m in lt._GROUP_MAPS:
             torch_names = list(inspect.signature(getattr(lt, f"{name.lower()}_{m}")).parameters)
             assert torch_names == list(inspect.signature(getattr(getattr(nl, name), m)).parameters), (name, m)
-    w = torch.randn(4, 3, dtype=torch.float64)
-    with pytest.warns(DeprecationWarning, match="so3_exp"):
-        old = lt.so3_exp(w=w)
-    torch.testing.assert_close(old, lt.so3_exp(xi=w), rtol=0, atol=0)
-    with pytest.warns(DeprecationWarning, match="se3_log"):
-        lt.se3_log(h=lt.se3_exp(torch.randn(6, dtype=torch.float64)))
+    with pytest.raises(TypeError):
+        lt.so3_exp(w=torch.randn(4, 3, dtype=torch.float64))

@@ -12,6 +12,7 @@ import pytest
 import torch
 from torch.autograd import gradcheck, gradgradcheck
 
+from liesvf.field.chart import chart_differential, chart_exp, chart_log
 from liesvf.lie import torch as lt
 
 F64 = torch.float64
@@ -348,9 +349,9 @@ def test_chart_differential_by_finite_differences(group):
     target = chart_target(group)
     z = chart_points(group)
     v = t64(np.random.default_rng(13).normal(size=z.shape))
-    a = lt.chart_differential(group, z, target)
+    a = chart_differential(group, z, target)
     assert a.shape == z.shape[:1] + ({"S2": 3}.get(group, DIM[group]), DIM[group])
-    fd = velocity_fd(group, lambda t: lt.chart_exp(group, z + t * v, target), 1e-6)
+    fd = velocity_fd(group, lambda t: chart_exp(group, z + t * v, target), 1e-6)
     torch.testing.assert_close((a @ v[..., None])[..., 0], fd, rtol=0, atol=1e-8)
 
 
@@ -358,18 +359,18 @@ def test_chart_differential_by_finite_differences(group):
 def test_chart_round_trip_and_definition(group):
     target = chart_target(group)
     z = chart_points(group)
-    x = lt.chart_exp(group, z, target)
+    x = chart_exp(group, z, target)
     assert x.shape == z.shape[:1] + POSE[group]
-    torch.testing.assert_close(lt.chart_log(group, x, target), z, rtol=0, atol=1e-12)
-    torch.testing.assert_close(lt.chart_exp(group, lt.chart_log(group, x, target), target), x, rtol=0, atol=1e-13)
-    zero = lt.chart_log(group, target, target)
+    torch.testing.assert_close(chart_log(group, x, target), z, rtol=0, atol=1e-12)
+    torch.testing.assert_close(chart_exp(group, chart_log(group, x, target), target), x, rtol=0, atol=1e-13)
+    zero = chart_log(group, target, target)
     torch.testing.assert_close(zero, torch.zeros(DIM[group], dtype=F64), rtol=0, atol=1e-15)
     if group in ("SE2", "SE3"):
         # z = [translation; Log(rotation)] of H^-1 x, taken separately (with H^-1 from a generic inverse)
         rel = torch.linalg.inv(target) @ x
         m = POSE[group][0] - 1
         zr = lt.so2_log(rel[..., :m, :m])[..., None] if group == "SE2" else lt.so3_log(rel[..., :m, :m])
-        torch.testing.assert_close(lt.chart_log(group, x, target), torch.cat([rel[..., :m, m], zr], -1),
+        torch.testing.assert_close(chart_log(group, x, target), torch.cat([rel[..., :m, m], zr], -1),
                                    rtol=0, atol=1e-13)
     if group == "S2":
         d = torch.acos((x * target).sum(-1).clamp(-1, 1))
@@ -380,14 +381,14 @@ def test_chart_round_trip_and_definition(group):
 def test_chart_broadcasts_and_casts_the_target():
     target = chart_target("SE3").to(torch.float32)  # a float32 target is cast to the input's dtype
     z = chart_points("SE3")
-    x = lt.chart_exp("SE3", z, target)
+    x = chart_exp("SE3", z, target)
     assert x.dtype == F64 and x.shape == (len(z), 4, 4)
-    assert lt.chart_differential("SE3", z, target).shape == (len(z), 6, 6)
+    assert chart_differential("SE3", z, target).shape == (len(z), 6, 6)
     # batched targets broadcast against the points
     zs = chart_points("SO3")
     tb = chart_target("SO3").expand(len(zs), 3, 3)
-    torch.testing.assert_close(lt.chart_log("SO3", lt.chart_exp("SO3", zs, tb), tb), zs, rtol=0, atol=1e-12)
-    assert lt.chart_differential("SO2", torch.zeros(4, 1, dtype=F64), torch.eye(2)).shape == (4, 1, 1)
+    torch.testing.assert_close(chart_log("SO3", chart_exp("SO3", zs, tb), tb), zs, rtol=0, atol=1e-12)
+    assert chart_differential("SO2", torch.zeros(4, 1, dtype=F64), torch.eye(2)).shape == (4, 1, 1)
 
 
 def test_bad_input_raises_value_error():
@@ -398,9 +399,9 @@ def test_bad_input_raises_value_error():
     with pytest.raises(ValueError):
         lt.s2_exp_at(torch.zeros(3), torch.tensor([0.0, 0.0, 1.0]))
     with pytest.raises(ValueError):
-        lt.chart_log("SE4", torch.eye(4), torch.eye(4))
+        chart_log("SE4", torch.eye(4), torch.eye(4))
     with pytest.raises(ValueError):
-        lt.chart_differential("SO3", torch.zeros(2, 6), torch.eye(3))
+        chart_differential("SO3", torch.zeros(2, 6), torch.eye(3))
 
 
 # ----------------------------------------------------------------------------------------------------------
@@ -433,12 +434,12 @@ def _maps():
     for group in CHART_GROUPS:
         target = chart_target(group)
         z = chart_points(group)[[0, 1, 2, 4]]  # generic, 1e-9, 0, pi - 1e-3
-        out.append((f"chart_exp.{group}", lambda y, gr=group, t=target: lt.chart_exp(gr, y, t), (z,)))
-        out.append((f"chart_log.{group}", lambda y, gr=group, t=target: lt.chart_log(gr, y, t),
-                    (lt.chart_exp(group, z, target),)))
+        out.append((f"chart_exp.{group}", lambda y, gr=group, t=target: chart_exp(gr, y, t), (z,)))
+        out.append((f"chart_log.{group}", lambda y, gr=group, t=target: chart_log(gr, y, t),
+                    (chart_exp(group, z, target),)))
         if group not in ("SO2", "SE2"):  # constant in z there
             out.append((f"chart_differential.{group}",
-                        lambda y, gr=group, t=target: lt.chart_differential(gr, y, t), (z,)))
+                        lambda y, gr=group, t=target: chart_differential(gr, y, t), (z,)))
     return out
 
 

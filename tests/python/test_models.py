@@ -7,7 +7,7 @@ import pytest
 import torch
 
 from liesvf import lie
-from liesvf.audit import distance_to_target, integrate_step, random_poses
+from liesvf.measure import distance_to_target, integrate_step, random_poses
 from liesvf.groups import GAMMA_MAX, GROUPS, LIPSCHITZ_ALPHA
 from liesvf.field.model import StableVectorField
 
@@ -161,7 +161,7 @@ def test_pullback_is_exact_latent_moves_along_minus_y(group, variant, rng):
     m = perturbed_model(group, 5, scale=2.0, gamma_logit=1.0, **latent)
     assert not np.allclose(m._target.numpy(), np.eye(*m._target.shape) if m._target.ndim == 2 else [0, 0, 1])
     u = random_u(m, 64, rng) * 0.8
-    x = lt_chart_exp(m, u * m.chart_scale)
+    x = model_chart_exp(m, u * m.chart_scale)
     v = m(x).detach().numpy()
     y = m.latent(x).detach()
     h = 1e-5
@@ -179,9 +179,9 @@ def test_pullback_is_exact_latent_moves_along_minus_y(group, variant, rng):
     assert float(rel.max()) < 1e-6
 
 
-def lt_chart_exp(model, z):
-    from liesvf.lie import torch as lt
-    return lt.chart_exp(model.group, z, model.target)
+def model_chart_exp(model, z):
+    from liesvf.field.chart import chart_exp
+    return chart_exp(model.group, z, model.target)
 
 
 @pytest.mark.parametrize("group", GROUPS)
@@ -250,10 +250,10 @@ def test_velocity_is_finite_outside_the_chart(group):
     v = m(torch.tensor(x)).detach()
     assert bool(torch.isfinite(v).all())
     z = m.chart(torch.tensor(x))
-    a = lt_chart_differential(m, z)
+    a = model_chart_differential(m, z)
     assert torch.allclose(v, (a @ (-m.kappa.detach() * z).unsqueeze(-1)).squeeze(-1), atol=1e-12)
 
 
-def lt_chart_differential(model, z):
-    from liesvf.lie import torch as lt
-    return lt.chart_differential(model.group, z, model.target)
+def model_chart_differential(model, z):
+    from liesvf.field.chart import chart_differential
+    return chart_differential(model.group, z, model.target)

@@ -1,4 +1,4 @@
-"""MuJoCo in the loop (liesvf.mujoco_sim): what liesvf.Robot reads from a URDF against MuJoCo's own forward
+"""MuJoCo in the loop (liesvf.control.mujoco): what liesvf.Robot reads from a URDF against MuJoCo's own forward
 kinematics and Jacobian of the same model (the paper's KUKA arm and the Franka Panda of example-robot-data), and
 the C++ controller closing the loop on MuJoCo's dynamics with gravity on."""
 import os
@@ -12,7 +12,7 @@ from liesvf import cli
 
 mujoco = pytest.importorskip("mujoco")
 from liesvf.control.mujoco import MujocoArm, PhysicsParams, mujoco_urdf, simulate_mujoco  # noqa: E402
-from liesvf.pouring import PAPER_HOME_POSTURE, PAPER_INITIAL_CONFIGURATIONS  # noqa: E402
+from liesvf.experiments.pouring_task import PAPER_HOME_POSTURE, PAPER_INITIAL_CONFIGURATIONS  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[2]
 KUKA = str(ROOT / "urdf" / "kuka_lwr4.urdf")
@@ -139,7 +139,7 @@ def test_panda_closed_loop():
 
 
 def test_cli_run_with_mujoco(tmp_path, capsys):
-    from liesvf.experiments.se3_pour import train_ours
+    from liesvf.experiments.se3_pour.models import train_ours
 
     field = tmp_path / "pour.safetensors"
     train_ours("ours", 0, 30, str(field))

@@ -6,7 +6,7 @@ input anywhere (NaN / inf at any position, wrong trailing shapes, non-orthonorma
 raises ValueError (liesvf.ShapeError / liesvf.DomainError), never anything else.
 
 The loader (liesvf.VectorField.from_bytes / load): random byte-level and JSON-level mutations of a valid file
-exported by liesvf.models.StableVectorField either load a field that is still valid (zero at its own target, where
+exported by liesvf.field.model.StableVectorField either load a field that is still valid (zero at its own target, where
 F(0) = 0; elsewhere a finite velocity or a DomainError, never a silent inf/NaN) or raise ValueError
 (liesvf.FormatError / ModelError); any header-length field but the true one is a FormatError. Conventions: docs/conventions.md.
 """

@@ -1,11 +1,10 @@
-"""liesvf.reproduction: rollouts from a demonstration's first pose, the straight-line prior and the error metrics."""
+"""liesvf.measure: rollouts from a demonstration's first pose, the straight-line prior and the error metrics."""
 import numpy as np
 import pytest
 import torch
 
-from liesvf.audit import random_poses
-from liesvf.lie import torch as lt
-from liesvf.reproduction import compare, reproduce_demonstrations, rollout, straight_line_prior
+from liesvf.field.chart import chart_differential, chart_log
+from liesvf.measure import compare, random_poses, reproduce_demonstrations, rollout, straight_line_prior
 
 
 @pytest.mark.parametrize("group", ["SE3", "SO3", "S2"])
@@ -17,8 +16,8 @@ def test_prior_is_the_exponential_decay_of_the_chart(group):
     assert path.shape == (5, *x0.shape)
     np.testing.assert_allclose(path[0], x0, atol=1e-12)
     H = torch.as_tensor(target)
-    z0 = lt.chart_log(group, torch.as_tensor(x0), H).numpy()
-    z = lt.chart_log(group, torch.as_tensor(path.reshape(-1, *x0.shape[1:])), H).numpy().reshape(5, 3, -1)
+    z0 = chart_log(group, torch.as_tensor(x0), H).numpy()
+    z = chart_log(group, torch.as_tensor(path.reshape(-1, *x0.shape[1:])), H).numpy().reshape(5, 3, -1)
     np.testing.assert_allclose(z, np.exp(-0.7 * t)[:, None, None] * z0[None], atol=1e-10)
 
 
@@ -46,8 +45,8 @@ def test_a_field_equal_to_the_prior_reproduces_like_the_prior():
 
     def prior_velocity(X):
         Xt, H = torch.as_tensor(X), torch.as_tensor(target).expand(len(X), 4, 4)
-        z = lt.chart_log("SE3", Xt, H)
-        return (lt.chart_differential("SE3", z, H) @ (-kappa * z).unsqueeze(-1)).squeeze(-1).numpy()
+        z = chart_log("SE3", Xt, H)
+        return (chart_differential("SE3", z, H) @ (-kappa * z).unsqueeze(-1)).squeeze(-1).numpy()
 
     x0 = random_poses("SE3", 2, target, (0.3, 0.3, 0.3), seed=5)
     demos = [rollout("SE3", prior_velocity, x0[i:i + 1], 0.001, 400)[:, 0] for i in range(2)]

@@ -1,4 +1,4 @@
-"""The learned speed factor s(y) of the latent dynamics (liesvf.speed_factor): bounded by construction, a positive
+"""The learned speed factor s(y) of the latent dynamics (liesvf.field.speed_factor): bounded by construction, a positive
 multiple of the field without it (same latent, same paths, same Lyapunov function), d/dt of the latent
 = -s sigma K (y - y*) by finite differences, torch <-> C++ parity <= 1e-12 for every group and both flows, and
 typed errors for bad arguments and files."""

@@ -1,4 +1,4 @@
-"""The spline coupling flow (liesvf.spline, docs/conventions.md "The spline coupling flow"), on every group:
+"""The spline coupling flow (liesvf.field.spline_flow, docs/conventions.md "The spline coupling flow"), on every group:
 exact Jacobian and inverse, the domain mapped onto itself, identity with J = I on its boundary and outside,
 a bijection whatever the parameters, the certificate, the latent equilibrium and the Lyapunov function."""
 import math
@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 import torch
 
-from liesvf.audit import distance_to_target, integrate_step, random_poses
+from liesvf.measure import distance_to_target, integrate_step, random_poses
 from liesvf.groups import GROUPS
 from liesvf.field.model import StableVectorField
 from liesvf.field.spline_flow import SplineCouplingFlow, spline_certificate
@@ -126,11 +126,11 @@ def test_target_is_exactly_the_equilibrium(group):
 @pytest.mark.parametrize("group", GROUPS)
 def test_latent_moves_along_minus_k_displacement(group, rng):
     """d/dt (y - y*) along the field, by central differences on the group, is -K (y - y*)."""
-    from liesvf.lie import torch as lt
+    from liesvf.field.chart import chart_exp
 
     m = spline_model(group, 6)
     u = random_u(m, 40, rng) * 0.8
-    x = lt.chart_exp(m.group, u * m.chart_scale, m.target)
+    x = chart_exp(m.group, u * m.chart_scale, m.target)
     v = m(x).detach().numpy()
     y = m.latent(x).detach()
     h = 1e-5

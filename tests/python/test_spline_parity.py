@@ -8,7 +8,7 @@ import pytest
 import torch
 
 import liesvf
-from liesvf.audit import distance_to_target, integrate_step, random_poses
+from liesvf.measure import distance_to_target, integrate_step, random_poses
 from liesvf.groups import GROUPS, TANGENT_DIM
 from liesvf.field.model import StableVectorField
 from test_field_parity import random_pose

@@ -6,8 +6,6 @@ in C++); it uses the field layer's task-space fields.
 - :mod:`~liesvf.control.kinematic`: ``simulate``, the controller against a kinematic arm (C++ loop);
 - :mod:`~liesvf.control.mujoco`: ``simulate_mujoco``, against MuJoCo's dynamics (the ``sim`` extra; imported on use);
 - :mod:`~liesvf.control.robots`: the robot registry, ``model(name)``.
-
-This package re-exports what ``liesvf/control.py`` exported (``from liesvf.control import simulate``).
 """
 from .kinematic import simulate
 

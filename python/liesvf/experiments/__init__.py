@@ -1,4 +1,4 @@
-"""The paper's experiments, one module each, all with the same entry point:
+"""The paper's experiments, one package each, all with the same entry point:
 
 ``run(out: str, quick: bool = False, shapes: list[str] | None = None, seeds: int = 1, backend: str = "local")
 -> dict`` writes ``out/results.json``, Markdown tables and PNG plots, and returns the results.

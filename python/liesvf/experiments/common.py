@@ -15,7 +15,7 @@ from typing import Any, Callable, Dict, Iterable, List, Optional, Sequence
 
 import numpy as np
 
-from ..models import atomic_write
+from ..field.file_format import atomic_write
 
 
 def jsonable(obj: Any) -> Any:

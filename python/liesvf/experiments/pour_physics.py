@@ -3,15 +3,15 @@
 ``python -m liesvf.experiments.pour_physics [--field M.safetensors] [--quick] [--out DIR]``
 
 The same exported field, controller (``VelocityController``, DLS + null space + limits, the paper's home
-posture) and start sets as ``liesvf experiment se3-pour`` (:func:`se3_pour.start_sets`: close, far, random,
+posture) and start sets as ``liesvf experiment se3-pour`` (:func:`se3_pour.starts.start_sets`: close, far, random,
 target_change), each run twice: in the kinematic simulator (the commanded joint velocities integrated exactly,
-``liesvf.control.simulate``) and in MuJoCo (``liesvf.mujoco_sim``: the arm's URDF masses, gravity on, a joint-space
+``liesvf.control.simulate``) and in MuJoCo (``liesvf.control.mujoco``: the arm's URDF masses, gravity on, a joint-space
 PD with gravity/Coriolis compensation tracking the integrated command). One more scenario, ``moving_target``: the
 close starts with a target that moves during the motion, ``set_target`` every control period, translating by
 ``MOVE_SHIFT`` and turning ``MOVE_TURN`` rad about world z at a constant rate from ``MOVE_START`` to ``MOVE_END`` s;
 measured: the lag (the position error to the moving target while it moves) and the final error.
 
-Without ``--field`` the ours field is trained first with se3-pour's settings (``se3_pour.train_ours``).
+Without ``--field`` the ours field is trained first with se3-pour's settings (``se3_pour.models.train_ours``).
 """
 from __future__ import annotations
 
@@ -22,8 +22,11 @@ from typing import List, Optional
 
 import numpy as np
 
-from ..demo import SUCCESS_POSITION, SUCCESS_ROTATION
-from . import se3_pour
+from ..demo import SUCCESS_POSITION
+from .se3_pour.closed_loop import CONTROLLER
+from .se3_pour.experiment import SETTINGS
+from .se3_pour.models import train_ours
+from .se3_pour.starts import kuka, start_sets
 
 MOVE_START, MOVE_END = 2.0, 6.0
 MOVE_SHIFT = np.array([0.0, 0.1, 0.05])    # m, world frame
@@ -47,7 +50,7 @@ def moving_target(target: np.ndarray, rate: float) -> list:
 
 
 def starts(robot, target, n_random: int, rate: float) -> List[dict]:
-    out = [s for s in se3_pour.start_sets(robot, target, n_random) if s["set"] in SETS]
+    out = [s for s in start_sets(robot, target, n_random) if s["set"] in SETS]
     moves = moving_target(target, rate)
     out += [dict(s, set="moving_target", target_changes=moves) for s in out if s["set"] == "close"]
     return out
@@ -57,7 +60,7 @@ def run_start(robot, field, start: dict, sim: str, rate: float, seconds: float, 
     from ..demo import closed_loop
 
     run = closed_loop(robot, field, start["q0"], rate=rate, seconds=seconds, sim=sim, urdf=urdf,
-                      target_changes=start["target_changes"], **se3_pour.CONTROLLER)
+                      target_changes=start["target_changes"], **CONTROLLER)
     tr = run.trajectory
     rec = {"set": start["set"], "index": start["index"], "sim": sim, "success": bool(run.success),
            "final_position_error": run.final_position_error, "final_rotation_error": run.final_rotation_error,
@@ -150,19 +153,20 @@ def plot(records: List[dict], out: str) -> str:
 def run(out: str, field_path: Optional[str] = None, quick: bool = False, seed: int = 0) -> dict:
     from ..extras import require
     from ..field import VectorField
-    from ..pouring import pouring_task, repo_urdf
+    from .pouring_task import pouring_task
+    from ..control.robots import repo_urdf
     from .common import write_json, write_text
 
     require("sim", "the pouring physics comparison")
-    cfg = dict(se3_pour.SETTINGS["quick" if quick else "full"])
+    cfg = dict(SETTINGS["quick" if quick else "full"])
     os.makedirs(out, exist_ok=True)
     t0 = time.perf_counter()
     if field_path is None:
         field_path = os.path.join(out, "models", f"ours_seed{seed}.safetensors")
-        se3_pour.train_ours("ours", seed, cfg["train_steps"], field_path)
+        train_ours("ours", seed, cfg["train_steps"], field_path)
     field = VectorField.load(field_path)
     task = pouring_task()
-    robot = se3_pour.kuka()
+    robot = kuka()
     urdf = repo_urdf("kuka_lwr4.urdf")
     records = []
     for s in starts(robot, task.target, cfg["n_random"], cfg["rate"]):

@@ -1,14 +1,13 @@
 """The field layer: stable vector fields on the groups of liesvf.lie (as cpp/include/liesvf/field in C++).
 
 - :mod:`~liesvf.field.evaluator`: ``VectorField``, an exported field evaluated in C++;
-- :mod:`~liesvf.field.task_space`: ``TaskSpaceField``, the SE3 / SE2 adapters, ``make_task_field``, ``LogLinearField``;
+- :mod:`~liesvf.field.task_space`: ``TaskSpaceField``, the adapters ``SE3FieldAdapter`` and ``SE2FieldAdapter``,
+  ``make_task_field``, ``LogLinearField``;
 - :mod:`~liesvf.field.motion`: ``move`` and ``rollout`` (numpy);
 - torch, for training and export (imported on first use, not by ``import liesvf``): :mod:`~liesvf.field.model`
   (``StableVectorField``), :mod:`~liesvf.field.chart`, :mod:`~liesvf.field.euler_flow`,
   :mod:`~liesvf.field.spline_flow`, :mod:`~liesvf.field.latent`, :mod:`~liesvf.field.speed_factor`,
   :mod:`~liesvf.field.file_format`.
-
-This package re-exports what ``liesvf/field.py`` exported (``from liesvf.field import VectorField, rollout``).
 """
 from .evaluator import VectorField
 from .motion import move, rollout

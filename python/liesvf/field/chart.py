@@ -1,9 +1,8 @@
 """The chart of a stable field in torch (docs/conventions.md, "The chart of a stable field"): :func:`chart_log`,
 :func:`chart_exp` and :func:`chart_differential`.
 
-The field layer's map between poses and chart coordinates at the target (moved here from liesvf.lie.torch, which
-still re-exports it), built on the group maps of :mod:`liesvf.lie.torch`: batched over leading dimensions, float32
-and float64, differentiable like them.
+The field layer's map between poses and chart coordinates at the target, built on the group maps of
+:mod:`liesvf.lie.torch`: batched over leading dimensions, float32 and float64, differentiable like them.
 """
 from __future__ import annotations
 
@@ -11,9 +10,10 @@ import torch
 from torch import Tensor
 
 from .._core import ModelError
-from ..groups import POSE_SHAPE, TANGENT_DIM
-from ..lie.torch import (GROUPS, _blocks, _check, _homogeneous, _mv, _ones11, _t, _tensor, s2_base_rotation,
-                         s2_exp_at, s2_exp_derivative, s2_log_at, so2_exp, so2_log, so3_exp, so3_left_jacobian, so3_log)
+from ..groups import GROUPS, POSE_SHAPE, TANGENT_DIM
+from ..lie.torch import (s2_base_rotation, s2_exp_at, s2_exp_derivative, s2_log_at, so2_exp, so2_log, so3_exp,
+                         so3_left_jacobian, so3_log)
+from ..lie.torch._common import _blocks, _check, _homogeneous, _mv, _ones11, _t, _tensor
 
 __all__ = ["chart_log", "chart_exp", "chart_differential"]
 
@@ -33,10 +33,6 @@ def _group(group: str) -> str:
     return group
 
 
-_POSE = POSE_SHAPE   # the group table (liesvf.groups, from C++)
-_DIM = TANGENT_DIM
-
-
 def chart_log(group: str, x: Tensor, target: Tensor) -> Tensor:
     r"""The chart ``z = chart(x)`` of a stable field with target ``H``.
 
@@ -52,11 +48,11 @@ def chart_log(group: str, x: Tensor, target: Tensor) -> Tensor:
         Chart coordinates, with shape :math:`(*, d)`, ``d = 1, 3, 3, 6, 2``.
     """
     group = _group(group)
-    x = _check(x, _POSE[group], "x")
-    target = _check(_like(x, target), _POSE[group], "target")
+    x = _check(x, POSE_SHAPE[group], "x")
+    target = _check(_like(x, target), POSE_SHAPE[group], "target")
     if group == "S2":
         return s2_log_at(x, target)
-    n = _POSE[group][0]
+    n = POSE_SHAPE[group][0]
     if group in ("SO2", "SO3"):
         rel = _t(target) @ x
         return so2_log(rel)[..., None] if group == "SO2" else so3_log(rel)
@@ -84,8 +80,8 @@ def chart_exp(group: str, z: Tensor, target: Tensor) -> Tensor:
         Poses, with shape :math:`(*, \text{pose shape})`.
     """
     group = _group(group)
-    z = _check(z, (_DIM[group],), "z")
-    target = _check(_like(z, target), _POSE[group], "target")
+    z = _check(z, (TANGENT_DIM[group],), "z")
+    target = _check(_like(z, target), POSE_SHAPE[group], "target")
     if group == "S2":
         return s2_exp_at(z, target)
     if group == "SO2":
@@ -115,9 +111,9 @@ def chart_differential(group: str, z: Tensor, target: Tensor) -> Tensor:
         Matrices, with shape :math:`(*, m, d)`, ``m = 1, 3, 3, 6, 3``.
     """
     group = _group(group)
-    z = _check(z, (_DIM[group],), "z")
-    target = _check(_like(z, target), _POSE[group], "target")
-    batch = torch.broadcast_shapes(z.shape[:-1], target.shape[:-len(_POSE[group])])
+    z = _check(z, (TANGENT_DIM[group],), "z")
+    target = _check(_like(z, target), POSE_SHAPE[group], "target")
+    batch = torch.broadcast_shapes(z.shape[:-1], target.shape[:-len(POSE_SHAPE[group])])
     if group == "SO2":
         return _ones11(z, batch)
     if group == "SO3":

@@ -57,9 +57,9 @@ class StableVectorField(EulerFlowMixin, LatentDynamicsMixin, nn.Module):
             saturates at ``v`` far from the target (demonstrations that cruise at a constant speed), unchanged near
             it. Either keeps ``1/2 |y|^2`` a Lyapunov function: its rate is ``-sigma y^T K y < 0``.
         speed_factor: None (default) or ``(s_min, s_max)``: a learned smooth speed factor ``s(y)`` in that range
-            (``liesvf.speed_factor``), ``y_dot = -s(y) sigma(y) K (y - y*)``: the same latent paths and Lyapunov
+            (``liesvf.field.speed_factor``), ``y_dot = -s(y) sigma(y) K (y - y*)``: the same latent paths and Lyapunov
             function, learned timing (``hidden`` x ``layers`` is its MLP's size).
-        flow: "spline" (default: one-coordinate spline coupling layers with certified slopes, ``liesvf.spline``;
+        flow: "spline" (default: one-coordinate spline coupling layers with certified slopes, ``liesvf.field.spline_flow``;
             ``hidden`` x ``layers`` is each conditioner's size) or "euler" (K Euler steps of a Lipschitz-capped
             residual field, ``steps``; the earlier default, kept). ``y`` is measured from the latent equilibrium
             ``y* = D F(0)`` (0 for Euler). Why spline is the default: docs/results.md.
@@ -246,7 +246,7 @@ class StableVectorField(EulerFlowMixin, LatentDynamicsMixin, nn.Module):
         """
         from safetensors.torch import save_file
 
-        from .. import __version__
+        from .._core import __version__
 
         model = StableVectorField(**self.config()).double()
         model.load_state_dict({k: v.double() for k, v in self.state_dict().items()})

@@ -519,20 +519,6 @@ TEST(S2, AntipodeAndSpecialPoints) {
   EXPECT_LT(std::abs(s2::exp(Eigen::Vector2d(0.5, 0.2), b).norm() - 1), 1e-15);
 }
 
-// The deprecated base-first spellings give exactly what exp(v, b) / log(x, b) give.
-TEST(S2, DeprecatedBaseFirstSpellingsAgree) {
-  std::mt19937_64 g(19);
-  for (int i = 0; i < 1000; ++i) {
-    const Eigen::Vector3d b = random_base(g, i), y = random_base(g, i + 1);
-    const Eigen::Vector2d v = s2::log(y, b);
-#pragma GCC diagnostic push
-#pragma GCC diagnostic ignored "-Wdeprecated-declarations"
-    ASSERT_EQ(s2::exp_at(b, v), s2::exp(v, b));
-    ASSERT_EQ(s2::log_at(b, y), s2::log(y, b));
-#pragma GCC diagnostic pop
-  }
-}
-
 TEST(S2, ExpDerivativeAgainstFiniteDifferences) {
   std::mt19937_64 g(17);
   std::uniform_real_distribution<double> u(0, 1);

@@ -17,14 +17,14 @@ tensors = {
 }
 save_file(tensors, os.path.join(HERE, "tiny.safetensors"), metadata={"format": "test", "answer": "42"})
 
-# A field written by the real exporter (liesvf.models), for the C++ loader test. Needs torch + PYTHONPATH=python.
+# A field written by the real exporter (liesvf.field.model), for the C++ loader test. Needs torch + PYTHONPATH=python.
 import sys  # noqa: E402
 import warnings  # noqa: E402
 
 sys.path.insert(0, os.path.join(HERE, "..", "..", "..", "python"))
 import torch  # noqa: E402
 
-from liesvf.models import StableVectorField  # noqa: E402
+from liesvf.field.model import StableVectorField  # noqa: E402
 
 warnings.simplefilter("ignore")
 torch.manual_seed(3)

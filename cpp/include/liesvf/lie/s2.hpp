@@ -5,8 +5,7 @@
 //   E(v) = [sinc|v| v; cos|v|]           (exp at the north pole; exp_derivative is dE/dv, 3x2)
 //   exp(v, b) = R_b E(v) = cos|v| b + sinc|v| (v1 e1 + v2 e2)
 //   log(x, b) = its inverse with |v| in [0, pi]; at the antipode (x = -b exactly) it returns (pi, 0).
-// Argument order (tangent or point first, base last) is the one of liesvf.lie.S2 and liesvf.lie.torch; the
-// older exp_at(b, v) / log_at(b, x) (base first) are kept, deprecated.
+// Argument order (tangent or point first, base last) is the one of liesvf.lie.S2 and liesvf.lie.torch.
 // Base points are normalised before use (so a slightly non-unit b still gives an orthonormal R_b and a unit
 // exp); log(x, b) only uses the direction of x. Validation (is_valid/validate) accepts ||b| - 1| <= tol.
 // Header-only, templated on the scalar, no allocation.
@@ -98,19 +97,6 @@ inline Vec2<typename DX::Scalar> log(const Eigen::MatrixBase<DX>& x, const Eigen
   using S = typename DX::Scalar;
   if (x == base) return Vec2<S>::Zero();
   return log(Vec3<S>(base_rotation(base).transpose() * x));
-}
-
-/// Deprecated spelling of exp(v, b) (base first).
-template <class DB, class DV>
-[[deprecated("use s2::exp(v, base)")]] inline Vec3<typename DB::Scalar> exp_at(const Eigen::MatrixBase<DB>& b,
-                                                                             const Eigen::MatrixBase<DV>& v) noexcept {
-  return exp(v, b);
-}
-/// Deprecated spelling of log(x, b) (base first).
-template <class DB, class DX>
-[[deprecated("use s2::log(x, base)")]] inline Vec2<typename DB::Scalar> log_at(const Eigen::MatrixBase<DB>& b,
-                                                                             const Eigen::MatrixBase<DX>& x) noexcept {
-  return log(x, b);
 }
 
 /// True if b is finite and ||b| - 1| <= tol.

@@ -1,0 +1,246 @@
+"""Measuring a field: the stability audit from random starts and the reproduction of demonstrations.
+
+**Audit.** Stability audit of a field: integrate it on the group from random starts and measure who reaches the target.
+
+Convergence is judged by the distance to the target *on the group* (not by the field's own latent, which a
+broken flow could send to zero away from the target).
+
+**Reproduction.** How well a field reproduces demonstrations: roll it out from each demonstration's first pose and compare.
+
+Metrics (per demonstration, then averaged): ``path`` = mean over the demonstration's samples of the distance to
+the nearest point of the rollout (positions: metres for SE(n); geodesic radians for the rotation groups and S2);
+``position`` / ``rotation`` = mean error at equal times (metres / radians). The rollout uses explicit steps of the
+demonstration's own ``dt`` (:func:`integrate_step`, no sub-steps), for as many samples as it has.
+
+The *straight-line prior* is the field with no learned flow: the chart error at the target decays as
+``z(t) = z(0) exp(-kappa t)`` (docs/conventions.md), a straight line in the chart.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Callable, Dict, List, Optional, Sequence, Tuple
+
+import numpy as np
+
+from . import lie
+from .groups import check_group
+
+VelocityFn = Callable[[np.ndarray], np.ndarray]
+
+
+def default_audit_seconds(kappa: float, tol: float, latent_speed: float = math.inf,
+                          extent: float = math.pi) -> float:
+    """The latent decays as exp(-kappa t) from at most ~``extent`` (the chart's size): ln(extent / tol) / kappa is
+    when it is within ``tol``; three times that leaves room for the flow's stretch near the target (slow S2 fields,
+    kappa ~0.45, need ~30 s). A latent speed limit v adds the time to cover the extent at that speed (3 extent / v)."""
+    travel = 3.0 * extent / latent_speed if math.isfinite(latent_speed) else 0.0
+    return max(20.0, 3.0 * math.log(max(extent, math.pi) / tol) / kappa + travel)
+
+
+def integrate_step(group: str, x: np.ndarray, v: np.ndarray, dt: float) -> np.ndarray:
+    """One explicit step on the group with velocity v (public convention): ``x [B, *shape], v [B, m] -> x'``.
+
+    SO2/SO3: R' = Exp(w dt) R (world frame); SE2/SE3: p' = p + p_dot dt, R' = Exp(w dt) R; S2: x' = exp_x(v dt).
+    """
+    group = check_group(group)
+    if group == "S2":
+        basis = lie.S2.tangent_basis(x)                          # [B, 3, 2]
+        return lie.S2.exp(np.einsum("bij,bi->bj", basis, v) * dt, x)
+    if group == "SO2":
+        return lie.SO2.exp(v[:, 0] * dt) @ x
+    if group == "SO3":
+        return lie.SO3.exp(v * dt) @ x
+    n = 2 if group == "SE2" else 3
+    out = x.copy()
+    out[:, :n, n] += v[:, :n] * dt
+    rot = lie.SO2.exp(v[:, n] * dt) if n == 2 else lie.SO3.exp(v[:, n:] * dt)
+    out[:, :n, :n] = rot @ x[:, :n, :n]
+    return out
+
+
+def distance_to_target(group: str, x: np.ndarray, target: np.ndarray):
+    """(position error [B] in metres or 0, rotation/geodesic error [B] in radians)."""
+    group = check_group(group)
+    b = len(x)
+    if group == "S2":
+        return np.zeros(b), np.arccos(np.clip(x @ target, -1.0, 1.0))
+    if group == "SO2":
+        return np.zeros(b), np.abs(lie.SO2.log(target.T[None] @ x))
+    if group == "SO3":
+        return np.zeros(b), np.linalg.norm(lie.SO3.log(target.T[None] @ x), axis=-1)
+    n = 2 if group == "SE2" else 3
+    pos = np.linalg.norm(x[:, :n, n] - target[:n, n], axis=-1)
+    rel = target[:n, :n].T[None] @ x[:, :n, :n]
+    rot = np.abs(lie.SO2.log(rel)) if n == 2 else np.linalg.norm(lie.SO3.log(rel), axis=-1)
+    return pos, rot
+
+
+def random_poses(group: str, count: int, target: np.ndarray, bounds: Sequence[float] = (), seed: int = 0):
+    """Random starts: uniform on the rotation part (Haar / uniform on S2), uniform in the box around the target."""
+    group = check_group(group)
+    rng = np.random.default_rng(seed)
+    if group == "S2":
+        v = rng.normal(size=(count, 3))
+        return v / np.linalg.norm(v, axis=1, keepdims=True)
+    if group in ("SO2", "SE2"):
+        rot = lie.SO2.exp(rng.uniform(-np.pi, np.pi, size=count))
+    else:
+        q = rng.normal(size=(count, 4))
+        q /= np.linalg.norm(q, axis=1, keepdims=True)
+        w, xq, yq, zq = q.T
+        rot = np.stack([
+            np.stack([1 - 2 * (yq**2 + zq**2), 2 * (xq * yq - zq * w), 2 * (xq * zq + yq * w)], -1),
+            np.stack([2 * (xq * yq + zq * w), 1 - 2 * (xq**2 + zq**2), 2 * (yq * zq - xq * w)], -1),
+            np.stack([2 * (xq * zq - yq * w), 2 * (yq * zq + xq * w), 1 - 2 * (xq**2 + yq**2)], -1)], -2)
+    if group in ("SO2", "SO3"):
+        return rot
+    n = 2 if group == "SE2" else 3
+    x = np.tile(np.eye(n + 1), (count, 1, 1))
+    x[:, :n, :n] = rot
+    local = rng.uniform(-1.0, 1.0, size=(count, n)) * np.asarray(bounds, dtype=float)
+    x[:, :n, n] = target[:n, n] + local @ target[:n, :n].T
+    return x
+
+
+@dataclass
+class AuditResult:
+    starts: int
+    failures: int
+    worst_position_error: float
+    worst_rotation_error: float
+    worst_latent: float
+    seconds_simulated: float
+    dt: float = 0.0
+    max_speed: float = 0.0       # the largest |velocity| met on any path at any step
+    non_finite: int = 0          # starts whose velocity became NaN/inf (counted as failures)
+
+    def summary(self) -> str:
+        return (f"{self.starts - self.failures}/{self.starts} random starts reached the target "
+                f"({self.failures} failed, {self.non_finite} non-finite) after {self.seconds_simulated:g} s at a "
+                f"fixed step dt = {self.dt:g} s; worst final error {self.worst_position_error:.2e} m, "
+                f"{self.worst_rotation_error:.2e} rad; worst |latent| {self.worst_latent:.2e}; largest speed "
+                f"{self.max_speed:.3g}")
+
+
+def field_bounds(field) -> np.ndarray:
+    """The workspace box half-widths (metres, target frame) of an SE(n) field: the first n entries of its chart
+    scale D = diag(bounds, pi, ...) (docs/conventions.md); empty for the other groups."""
+    if field.group not in ("SE2", "SE3"):
+        return np.zeros(0)
+    n = 2 if field.group == "SE2" else 3
+    return np.asarray(field.chart_scale, dtype=float)[:n]
+
+
+def audit(field, starts: int = 10000, seconds: float = 20.0, dt: float = 0.01, tol: float = 1e-3,
+          seed: int = 0, x0: Optional[np.ndarray] = None,
+          velocity: Optional[Callable[[np.ndarray], np.ndarray]] = None) -> AuditResult:
+    """Integrate ``field`` (a liesvf.VectorField) from random starts by explicit steps of exactly ``dt`` (no
+    sub-steps: what a controller at that rate does) and count those that do not end within ``tol`` (metres and
+    radians) of the target. A start whose velocity becomes non-finite is frozen there and counted as a failure."""
+    group = field.group
+    target = np.asarray(field.target)
+    x = random_poses(group, starts, target, field_bounds(field), seed) if x0 is None else np.array(x0)
+    velocity = velocity or field.evaluate
+    steps = int(round(seconds / dt))
+    bad = np.zeros(len(x), dtype=bool)
+    max_speed = 0.0
+    for _ in range(steps):
+        v = velocity(x)
+        finite = np.isfinite(v).all(-1)
+        bad |= ~finite
+        v = np.where(bad[:, None], 0.0, v)
+        max_speed = max(max_speed, float(np.linalg.norm(v, axis=-1).max(initial=0.0)))
+        x = integrate_step(group, x, v, dt)
+    pos, rot = distance_to_target(group, x, target)
+    ok = (pos < tol) & (rot < tol) & ~bad
+    lat = np.linalg.norm(field.latent(x), axis=-1) if hasattr(field, "latent") else np.zeros(len(x))
+    return AuditResult(int(len(x)), int((~ok).sum()), float(pos.max()), float(rot.max()),
+                       float(lat.max()), steps * dt, dt=float(dt), max_speed=max_speed, non_finite=int(bad.sum()))
+
+
+@dataclass
+class Reproduction:
+    path: float        # mean nearest-point distance (m for SE(n), rad otherwise)
+    position: float    # mean equal-time position error (m; 0 for rotation-only groups)
+    rotation: float    # mean equal-time rotation / geodesic error (rad)
+
+    def __str__(self) -> str:
+        return f"path {self.path:.4f}, equal-time {self.position:.4f} m / {self.rotation:.4f} rad"
+
+
+def rollout(group: str, velocity: VelocityFn, x0: np.ndarray, dt: float, steps: int) -> np.ndarray:
+    """Poses ``[steps + 1, B, *shape]`` from ``x0 [B, *shape]`` by explicit steps of ``dt``."""
+    path = [np.array(x0, dtype=np.float64)]
+    for _ in range(int(steps)):
+        path.append(integrate_step(group, path[-1], velocity(path[-1]), dt))
+    return np.stack(path)
+
+
+def straight_line_prior(group: str, target: np.ndarray, x0: np.ndarray, kappa: float, times: np.ndarray):
+    """Poses ``[T, B, *shape]``: ``chart^-1(chart(x0) exp(-kappa t))`` at the target."""
+    import torch  # the chart is torch code; imported here so the audit (liesvf check) stays light
+
+    from .field.chart import chart_exp, chart_log
+
+    group = check_group(group)
+    H = torch.as_tensor(np.asarray(target, dtype=np.float64))
+    z0 = chart_log(group, torch.as_tensor(np.asarray(x0, dtype=np.float64)), H)
+    decay = torch.exp(-float(kappa) * torch.as_tensor(np.asarray(times, dtype=np.float64)))
+    z = decay[:, None, None] * z0[None]
+    return chart_exp(group, z.reshape(-1, z0.shape[-1]), H).reshape(len(times), *x0.shape).numpy()
+
+
+def _positions(group: str, x: np.ndarray) -> np.ndarray:
+    if group in ("SE2", "SE3"):
+        n = 2 if group == "SE2" else 3
+        return x[..., :n, n]
+    return None
+
+
+def compare(group: str, demo: np.ndarray, repro: np.ndarray) -> Reproduction:
+    """Errors of one reproduction ``[T, *shape]`` against its demonstration ``[T, *shape]`` (same times)."""
+    group = check_group(group)
+    pos, rot = [], []
+    for d, r in zip(demo, repro):
+        p, q = distance_to_target(group, r[None], d)
+        pos.append(float(p[0]))
+        rot.append(float(q[0]))
+    pd, pr = _positions(group, demo), _positions(group, repro)
+    if pd is not None:
+        near = np.linalg.norm(pd[:, None, :] - pr[None, :, :], axis=-1).min(axis=1)
+    else:   # geodesic distance of every demo sample to every rollout sample
+        near = np.array([min(distance_to_target(group, repro, d)[1]) for d in demo])
+    return Reproduction(float(near.mean()), float(np.mean(pos)), float(np.mean(rot)))
+
+
+def reproduce_demonstrations(group: str, models: Dict[str, VelocityFn], trajectories: Sequence[np.ndarray],
+                             dt: float, prior_kappa: Optional[float] = None, target: Optional[np.ndarray] = None
+                             ) -> Tuple[Dict[str, Reproduction], Dict[str, List[np.ndarray]]]:
+    """Mean errors of each model (and, with ``prior_kappa`` and ``target``, of the straight-line prior, as
+    ``"prior"``) over the ``trajectories``, each rolled out from its first pose for its own length; and the
+    rollouts (model -> one ``[T, *shape]`` per trajectory)."""
+    out: Dict[str, Reproduction] = {}
+    paths: Dict[str, List[np.ndarray]] = {}
+    for name, fn in models.items():
+        reps = []
+        paths[name] = []
+        for traj in trajectories:
+            r = rollout(group, fn, traj[:1], dt, len(traj) - 1)[:, 0]
+            paths[name].append(r)
+            reps.append(compare(group, traj, r))
+        out[name] = _mean(reps)
+    if prior_kappa is not None:
+        reps = []
+        paths["prior"] = []
+        for traj in trajectories:
+            r = straight_line_prior(group, target, traj[:1], prior_kappa, dt * np.arange(len(traj)))[:, 0]
+            paths["prior"].append(r)
+            reps.append(compare(group, traj, r))
+        out["prior"] = _mean(reps)
+    return out, paths
+
+
+def _mean(reps: Sequence[Reproduction]) -> Reproduction:
+    return Reproduction(float(np.mean([r.path for r in reps])), float(np.mean([r.position for r in reps])),
+                        float(np.mean([r.rotation for r in reps])))
