@@ -20,7 +20,7 @@ option(LIESVF_BENCHMARKS "Build the Google Benchmark programs" OFF)
 option(LIESVF_NATIVE "Tune for this CPU (-march=native); never for wheels" OFF)
 option(LIESVF_SANITIZE "Build with -fsanitize=address,undefined" OFF)
 option(LIESVF_TSAN "Build with -fsanitize=thread" OFF)
-option(LIESVF_FUZZ "Build the libFuzzer harness tests/fuzz (clang: -DCMAKE_CXX_COMPILER=clang++-14)" OFF)
+option(LIESVF_FUZZ "Build the libFuzzer harness tests/fuzz in the ASan+UBSan tree (clang: -DCMAKE_CXX_COMPILER=clang++-14)" OFF)
 
 # pin's wheel ships its own urdfdom/Eigen under the venv; always prefer Debian's.
 list(PREPEND CMAKE_PREFIX_PATH /usr/lib/x86_64-linux-gnu/cmake /usr/lib/x86_64-linux-gnu/urdfdom/cmake /usr/share/eigen3/cmake)
@@ -33,6 +33,15 @@ find_package(Threads REQUIRED)
 add_compile_options(-Wall -Wextra)
 if(LIESVF_NATIVE)
   add_compile_options(-march=native)
+endif()
+if(LIESVF_FUZZ)
+  # One ASan + UBSan tree serves the gtests and the fuzzer (scripts/test_hardening.sh): everything carries the
+  # fuzzer's coverage hooks (-fsanitize=fuzzer-no-link; outside the fuzzer the sanitizer runtime ignores them).
+  if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
+    message(FATAL_ERROR "LIESVF_FUZZ needs clang: configure with -DCMAKE_CXX_COMPILER=clang++-14")
+  endif()
+  set(LIESVF_SANITIZE ON)
+  add_compile_options(-fsanitize=fuzzer-no-link)
 endif()
 if(LIESVF_SANITIZE)
   add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=all)
@@ -69,93 +78,102 @@ if(LIESVF_PYTHON)
   pybind11_add_module(_core ${LIESVF_BINDINGS})
   target_link_libraries(_core PRIVATE liesvf)
   if(SKBUILD)
-    install(TARGETS _core LIBRARY DESTINATION liesvf)
+    # The wheel takes the "python" component only (pyproject.toml: install.components), so one build tree can also
+    # hold the tests, apps and C++ package (scripts/test.sh builds them all in build/cpp, once).
+    install(TARGETS _core LIBRARY DESTINATION liesvf COMPONENT python)
     # The robots of the experiments travel with the wheel (liesvf/resources/urdf).
-    install(DIRECTORY urdf/ DESTINATION liesvf/resources/urdf FILES_MATCHING PATTERN "*.urdf" PATTERN "LICENSE*")
+    install(DIRECTORY urdf/ DESTINATION liesvf/resources/urdf COMPONENT python
+            FILES_MATCHING PATTERN "*.urdf" PATTERN "LICENSE*")
   else()
     # Developer build: drop the module next to the sources so `PYTHONPATH=python` works.
     set_target_properties(_core PROPERTIES LIBRARY_OUTPUT_DIRECTORY ${PROJECT_SOURCE_DIR}/python/liesvf)
   endif()
 endif()
 
-if(NOT SKBUILD)
-  # --- apps ------------------------------------------------------------------------------------
-  if(LIESVF_APPS)
-    file(GLOB LIESVF_APP_SOURCES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/cpp/apps/*.cpp)
-    foreach(app_src ${LIESVF_APP_SOURCES})
-      get_filename_component(app ${app_src} NAME_WE)
-      add_executable(${app} ${app_src})
-      target_link_libraries(${app} PRIVATE liesvf)
-      install(TARGETS ${app} RUNTIME DESTINATION bin)
-    endforeach()
-  endif()
-
-  # --- tests -----------------------------------------------------------------------------------
-  if(LIESVF_TESTS)
-    enable_testing()
-    find_package(GTest REQUIRED)
-    include(GoogleTest)
-    # One executable per test file, named by its stem (tests/cpp/{lie,field,control}/test_*.cpp and the cross-layer
-    # tests/cpp/test_*.cpp): stems must be unique. The shared helpers (alloc_counter.hpp, ...) are in tests/cpp.
-    file(GLOB_RECURSE LIESVF_TEST_SOURCES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/tests/cpp/test_*.cpp)
-    foreach(test_src ${LIESVF_TEST_SOURCES})
-      get_filename_component(test_name ${test_src} NAME_WE)
-      if(TARGET ${test_name})
-        message(FATAL_ERROR "two test files have the stem ${test_name} (one executable per stem): ${test_src}")
-      endif()
-      add_executable(${test_name} ${test_src})
-      target_include_directories(${test_name} PRIVATE ${PROJECT_SOURCE_DIR}/tests/cpp)
-      target_link_libraries(${test_name} PRIVATE liesvf GTest::gtest GTest::gtest_main nlohmann_json::nlohmann_json)
-      target_compile_definitions(${test_name} PRIVATE
-        LIESVF_SOURCE_DIR="${PROJECT_SOURCE_DIR}" LIESVF_TEST_DATA_DIR="${PROJECT_SOURCE_DIR}/tests/data")
-      gtest_discover_tests(${test_name} DISCOVERY_TIMEOUT 60 PROPERTIES LABELS cpp)
-    endforeach()
-  endif()
-
-  if(LIESVF_BENCHMARKS)
-    find_package(benchmark REQUIRED)
-    file(GLOB_RECURSE LIESVF_BENCH_SOURCES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/benchmarks/cpp/bench_*.cpp)
-    foreach(bench_src ${LIESVF_BENCH_SOURCES})
-      get_filename_component(bench ${bench_src} NAME_WE)
-      add_executable(${bench} ${bench_src})
-      target_link_libraries(${bench} PRIVATE liesvf benchmark::benchmark)
-      target_compile_definitions(${bench} PRIVATE LIESVF_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
-    endforeach()
-  endif()
-
-  # --- fuzzing: the field-file loader under libFuzzer + ASan/UBSan (sources compiled in, instrumented) ---------
-  if(LIESVF_FUZZ)
-    if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
-      message(FATAL_ERROR "LIESVF_FUZZ needs clang: configure with -DCMAKE_CXX_COMPILER=clang++-14")
-    endif()
-    # The whole field layer (the loader and everything it calls); it needs neither KDL nor urdfdom.
-    file(GLOB_RECURSE LIESVF_FIELD_SOURCES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/cpp/src/field/*.cpp)
-    add_executable(fuzz_safetensors ${PROJECT_SOURCE_DIR}/tests/fuzz/fuzz_safetensors.cpp ${LIESVF_FIELD_SOURCES})
-    target_include_directories(fuzz_safetensors PRIVATE ${PROJECT_SOURCE_DIR}/cpp/include)
-    target_link_libraries(fuzz_safetensors PRIVATE Eigen3::Eigen nlohmann_json::nlohmann_json Threads::Threads)
-    target_compile_options(fuzz_safetensors PRIVATE -g -fno-omit-frame-pointer
-                           -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=undefined)
-    target_link_options(fuzz_safetensors PRIVATE -fsanitize=fuzzer,address,undefined)
-    # Smoke run for ctest: new inputs go to the build tree, never into the committed seed corpus.
-    enable_testing()
-    file(MAKE_DIRECTORY ${CMAKE_BINARY_DIR}/fuzz_corpus)
-    add_test(NAME fuzz_safetensors_smoke
-             COMMAND fuzz_safetensors -runs=20000 -seed=1 -max_len=4096 -rss_limit_mb=1024
-                     -dict=${PROJECT_SOURCE_DIR}/tests/fuzz/safetensors.dict
-                     ${CMAKE_BINARY_DIR}/fuzz_corpus ${PROJECT_SOURCE_DIR}/tests/fuzz/corpus)
-    set_tests_properties(fuzz_safetensors_smoke PROPERTIES LABELS fuzz TIMEOUT 300)
-  endif()
-
-  # --- install: a CMake package (find_package(liesvf) -> liesvf::liesvf) ------------------------
-  include(GNUInstallDirs)
-  include(CMakePackageConfigHelpers)
-  install(TARGETS liesvf EXPORT liesvfTargets
-          ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR} LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR})
-  install(DIRECTORY cpp/include/liesvf DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
-  install(EXPORT liesvfTargets NAMESPACE liesvf:: DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/liesvf)
-  configure_package_config_file(cmake/liesvfConfig.cmake.in ${CMAKE_CURRENT_BINARY_DIR}/liesvfConfig.cmake
-                                INSTALL_DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/liesvf)
-  write_basic_package_version_file(${CMAKE_CURRENT_BINARY_DIR}/liesvfConfigVersion.cmake COMPATIBILITY SameMajorVersion)
-  install(FILES ${CMAKE_CURRENT_BINARY_DIR}/liesvfConfig.cmake ${CMAKE_CURRENT_BINARY_DIR}/liesvfConfigVersion.cmake
-          DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/liesvf)
+# The apps, tests, benchmarks and the C++ package also build in a wheel's build tree when asked: scripts/test.sh
+# builds the extension and everything ctest runs in one tree, build/cpp (the wheel takes the python component).
+# --- apps ------------------------------------------------------------------------------------
+if(LIESVF_APPS)
+  file(GLOB LIESVF_APP_SOURCES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/cpp/apps/*.cpp)
+  foreach(app_src ${LIESVF_APP_SOURCES})
+    get_filename_component(app ${app_src} NAME_WE)
+    add_executable(${app} ${app_src})
+    target_link_libraries(${app} PRIVATE liesvf)
+    install(TARGETS ${app} RUNTIME DESTINATION bin COMPONENT dev)
+  endforeach()
 endif()
+
+# --- tests -----------------------------------------------------------------------------------
+if(LIESVF_TESTS)
+  enable_testing()
+  find_package(GTest REQUIRED)
+  include(GoogleTest)
+  # One executable per test file, named by its stem (tests/cpp/{lie,field,control}/test_*.cpp and the cross-layer
+  # tests/cpp/test_*.cpp): stems must be unique. The shared helpers (alloc_counter.hpp, ...) are in tests/cpp.
+  file(GLOB_RECURSE LIESVF_TEST_SOURCES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/tests/cpp/test_*.cpp)
+  # One precompiled header for every test: parsing gtest, Eigen, nlohmann/json and the public headers (and the
+  # templates they instantiate) was about half of each test file's compile time, in each of the three trees.
+  set(LIESVF_TEST_PCH <gtest/gtest.h> <nlohmann/json.hpp> <Eigen/Core> <Eigen/Geometry> <Eigen/LU> <Eigen/SVD>
+      <algorithm> <cmath> <cstring> <limits> <map> <random> <sstream> <string> <vector>
+      "${PROJECT_SOURCE_DIR}/cpp/include/liesvf/errors.hpp" "${PROJECT_SOURCE_DIR}/cpp/include/liesvf/lie/lie.hpp"
+      "${PROJECT_SOURCE_DIR}/cpp/include/liesvf/field/vector_field.hpp"
+      "${PROJECT_SOURCE_DIR}/cpp/include/liesvf/control/controller.hpp")
+  set(LIESVF_PCH_OWNER "")
+  foreach(test_src ${LIESVF_TEST_SOURCES})
+    get_filename_component(test_name ${test_src} NAME_WE)
+    if(TARGET ${test_name})
+      message(FATAL_ERROR "two test files have the stem ${test_name} (one executable per stem): ${test_src}")
+    endif()
+    add_executable(${test_name} ${test_src})
+    target_include_directories(${test_name} PRIVATE ${PROJECT_SOURCE_DIR}/tests/cpp)
+    target_link_libraries(${test_name} PRIVATE liesvf GTest::gtest GTest::gtest_main nlohmann_json::nlohmann_json)
+    target_compile_definitions(${test_name} PRIVATE
+      LIESVF_SOURCE_DIR="${PROJECT_SOURCE_DIR}" LIESVF_TEST_DATA_DIR="${PROJECT_SOURCE_DIR}/tests/data")
+    if(LIESVF_PCH_OWNER)
+      target_precompile_headers(${test_name} REUSE_FROM ${LIESVF_PCH_OWNER})
+    else()
+      target_precompile_headers(${test_name} PRIVATE ${LIESVF_TEST_PCH})
+      set(LIESVF_PCH_OWNER ${test_name})
+    endif()
+    gtest_discover_tests(${test_name} DISCOVERY_TIMEOUT 60 PROPERTIES LABELS cpp)
+  endforeach()
+endif()
+
+if(LIESVF_BENCHMARKS)
+  find_package(benchmark REQUIRED)
+  file(GLOB_RECURSE LIESVF_BENCH_SOURCES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/benchmarks/cpp/bench_*.cpp)
+  foreach(bench_src ${LIESVF_BENCH_SOURCES})
+    get_filename_component(bench ${bench_src} NAME_WE)
+    add_executable(${bench} ${bench_src})
+    target_link_libraries(${bench} PRIVATE liesvf benchmark::benchmark)
+    target_compile_definitions(${bench} PRIVATE LIESVF_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+  endforeach()
+endif()
+
+# --- fuzzing: the field-file loader under libFuzzer + ASan/UBSan (the instrumented library linked in) -------------
+if(LIESVF_FUZZ)
+  add_executable(fuzz_safetensors ${PROJECT_SOURCE_DIR}/tests/fuzz/fuzz_safetensors.cpp)
+  target_link_libraries(fuzz_safetensors PRIVATE liesvf)
+  target_link_options(fuzz_safetensors PRIVATE -fsanitize=fuzzer)
+  # Smoke run for ctest: new inputs go to the build tree, never into the committed seed corpus.
+  enable_testing()
+  file(MAKE_DIRECTORY ${CMAKE_BINARY_DIR}/fuzz_corpus)
+  add_test(NAME fuzz_safetensors_smoke
+           COMMAND fuzz_safetensors -runs=20000 -seed=1 -max_len=4096 -rss_limit_mb=1024
+                   -dict=${PROJECT_SOURCE_DIR}/tests/fuzz/safetensors.dict
+                   ${CMAKE_BINARY_DIR}/fuzz_corpus ${PROJECT_SOURCE_DIR}/tests/fuzz/corpus)
+  set_tests_properties(fuzz_safetensors_smoke PROPERTIES LABELS fuzz TIMEOUT 300)
+endif()
+
+# --- install: a CMake package (find_package(liesvf) -> liesvf::liesvf) ------------------------
+include(GNUInstallDirs)
+include(CMakePackageConfigHelpers)
+install(TARGETS liesvf EXPORT liesvfTargets COMPONENT dev
+        ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR} LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR})
+install(DIRECTORY cpp/include/liesvf DESTINATION ${CMAKE_INSTALL_INCLUDEDIR} COMPONENT dev)
+install(EXPORT liesvfTargets NAMESPACE liesvf:: DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/liesvf COMPONENT dev)
+configure_package_config_file(cmake/liesvfConfig.cmake.in ${CMAKE_CURRENT_BINARY_DIR}/liesvfConfig.cmake
+                              INSTALL_DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/liesvf)
+write_basic_package_version_file(${CMAKE_CURRENT_BINARY_DIR}/liesvfConfigVersion.cmake COMPATIBILITY SameMajorVersion)
+install(FILES ${CMAKE_CURRENT_BINARY_DIR}/liesvfConfig.cmake ${CMAKE_CURRENT_BINARY_DIR}/liesvfConfigVersion.cmake
+        DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/liesvf COMPONENT dev)
