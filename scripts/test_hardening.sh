@@ -9,7 +9,7 @@
 #      per group, tests/fuzz/make_corpus.py): any crash, leak, sanitizer report, timeout or out-of-memory fails.
 # Knobs: JOBS (build parallelism, default nproc), LIESVF_FUZZ_SECONDS, LIESVF_SOAK_STEPS (soak steps under ASan,
 # default 200000: the soak test needs >= 10 targets of 20000 steps), LIESVF_HARDENING (the parts to run, default
-# "asan tsan fuzz"), LIESVF_HARDENING_SKIP=1 (skip everything, for quick local runs of scripts/test.sh).
+# "asan soak tsan fuzz"), LIESVF_HARDENING_SKIP=1 (skip everything, for quick local runs of scripts/test.sh).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 if [ "${LIESVF_HARDENING_SKIP:-0}" = "1" ]; then
@@ -18,7 +18,7 @@ if [ "${LIESVF_HARDENING_SKIP:-0}" = "1" ]; then
 fi
 JOBS=${JOBS:-$(nproc)}
 FUZZ_SECONDS=${LIESVF_FUZZ_SECONDS:-60}
-PARTS=" ${LIESVF_HARDENING:-asan tsan fuzz} "
+PARTS=" ${LIESVF_HARDENING:-asan soak tsan fuzz} "
 want() { [[ "$PARTS" == *" $1 "* ]]; }
 ROOT=$(pwd)
 CMAKE="$ROOT/.venv/bin/cmake"
@@ -52,9 +52,13 @@ if want asan; then "$CMAKE" --build build/asan -j "$JOBS"; else "$CMAKE" --build
 fi
 if want asan; then
 stamp "ASan+UBSan ctest"
-# The soak test runs alone afterwards: it bounds the worst single update's wall time, which parallel tests skew.
-(cd build/asan && "$CTEST" --output-on-failure -j "$JOBS" -L cpp -E '^Soak\.' &&
-  LIESVF_SOAK_STEPS=${LIESVF_SOAK_STEPS:-200000} "$CTEST" --output-on-failure -R '^Soak\.')
+(cd build/asan && "$CTEST" --output-on-failure -j "$JOBS" -L cpp -E '^Soak\.')
+fi
+# The soak runs alone (the part "soak"; scripts/test.sh runs it after pytest): it bounds the CPU time of the worst
+# updates, which other processes on the same cores skew (beside pytest, p99.99 was 3.3 ms against a 3 ms budget).
+if want soak; then
+stamp "ASan+UBSan soak, alone"
+(cd build/asan && LIESVF_SOAK_STEPS=${LIESVF_SOAK_STEPS:-200000} "$CTEST" --output-on-failure -R '^Soak\.')
 fi
 
 # --- 2. ThreadSanitizer: the concurrent tests only -------------------------------------------------------------

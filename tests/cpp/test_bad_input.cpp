@@ -1,3 +1,5 @@
+// Over 500 lines: one corruption table per entry point (files, URDFs, states, targets), each entry a case; the
+// cases share the valid exports they corrupt.
 // Bad input at every entry point (the reliability issue; docs/reliability.md), filling the gaps left by the
 // per-module tests: every tensor and metadata key of a valid exported file of each group corrupted in every
 // structural way, header-length fields, paths that are not regular files (a FIFO or /dev/zero must not block),

@@ -333,3 +333,15 @@ def test_torch_argument_names_are_numpys():
             assert torch_names == list(inspect.signature(getattr(getattr(nl, name), m)).parameters), (name, m)
     with pytest.raises(TypeError):
         lt.so3_exp(w=torch.randn(4, 3, dtype=torch.float64))
+
+
+@pytest.mark.skipif(REPO is None, reason="needs the source tree")
+def test_long_source_files_state_why():
+    """One job per file: a source file over 500 lines says why in its first lines ("Over 500 lines: ...")."""
+    sources = [p for d in ("python", "cpp", "bindings", "tests", "benchmarks", "examples", "scripts")
+               for p in (REPO / d).rglob("*") if p.suffix in (".py", ".cpp", ".hpp", ".sh") and "build" not in p.parts]
+    assert len(sources) > 100
+    long = [p for p in sources if len(p.read_text(errors="replace").splitlines()) > 500]
+    silent = [str(p.relative_to(REPO)) for p in long
+              if "Over 500 lines:" not in "\n".join(p.read_text(errors="replace").splitlines()[:3])]
+    assert not silent, f"over 500 lines without a stated reason: {silent}"

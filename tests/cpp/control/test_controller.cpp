@@ -1,3 +1,5 @@
+// Over 500 lines: the controller's properties share one independent reference (the damped least squares per
+// singular value of the full Jacobian) and the robots built from urdf/; one suite per concern, in this order.
 // VelocityController, Sim/simulate, RealtimeBuffer and LogLinearField.
 // References are independent of the controller's own solve: Eigen's JacobiSVD on the full 6 x n Jacobian
 // (minimum-norm least squares, and the damped inverse written per singular value), Eigen::AngleAxis for SO(3).

@@ -1,3 +1,5 @@
+// Over 500 lines: every property below runs on files from one generator of spline parameters and its independent
+// certificate (written here, not in the library); a split would have to move that generator into a shared header.
 // The spline coupling flow (docs/conventions.md "The spline coupling flow", cpp/src/field/spline_flow.cpp): spline files
 // written here from random parameters (conditioner weights divided by their exact spectral norm, random biases; the
 // certificate metadata computed independently below) for all five manifolds. Properties: J_F against central

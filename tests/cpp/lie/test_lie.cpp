@@ -1,3 +1,5 @@
+// Over 500 lines: one typed suite over the four group structs runs every reference check below (a file per
+// group would copy them).
 // Tests of the Lie-group core (cpp/include/liesvf/lie). One typed suite runs over the library's group structs
 // lie::SO2, SO3, SE2, SE3 (group_base.hpp); S2 and the scalar coefficients have their own tests.
 // References are independent of the code under test where it matters:
@@ -16,6 +18,7 @@
 #include <iostream>
 #include <limits>
 #include <random>
+#include <vector>
 #include <string>
 #include <unsupported/Eigen/MatrixFunctions>
 
@@ -517,6 +520,22 @@ TEST(S2, AntipodeAndSpecialPoints) {
   // Slightly non-unit inputs: exp(v, b) still lands on the sphere.
   const Eigen::Vector3d b = Eigen::Vector3d(0.3, -0.4, 0.866).normalized() * (1 + 1e-7);
   EXPECT_LT(std::abs(s2::exp(Eigen::Vector2d(0.5, 0.2), b).norm() - 1), 1e-15);
+}
+
+// Bases a hair from the south pole, with subnormal x and y (found by the Python property test): R_b stays a rotation
+// whose third column is b (the direction of (x, y) was computed from subnormals and was not unit).
+TEST(S2, BaseRotationNearTheSouthPoleWithSubnormalComponents) {
+  const double tiny = std::numeric_limits<double>::denorm_min();
+  std::mt19937_64 g(23);
+  std::uniform_real_distribution<double> u(-1, 1), e(-330, -150);
+  std::vector<Eigen::Vector3d> bases = {{tiny, tiny, -1}, {-tiny, 2000 * tiny, -1}, {1e-160, -3e-170, -1}};
+  for (int i = 0; i < 2000; ++i) bases.emplace_back(u(g) * std::pow(10.0, e(g)), u(g) * std::pow(10.0, e(g)), -1);
+  for (const Eigen::Vector3d& b : bases) {
+    const Eigen::Matrix3d R = s2::base_rotation(b);
+    ASSERT_LT((R.transpose() * R - Eigen::Matrix3d::Identity()).cwiseAbs().maxCoeff(), 1e-14) << b.transpose();
+    ASSERT_LT((R.col(2) - b.normalized()).cwiseAbs().maxCoeff(), 1e-15) << b.transpose();
+    ASSERT_GT(R.determinant(), 0.0);
+  }
 }
 
 TEST(S2, ExpDerivativeAgainstFiniteDifferences) {

@@ -9,6 +9,9 @@
 // Base points are normalised before use (so a slightly non-unit b still gives an orthonormal R_b and a unit
 // exp); log(x, b) only uses the direction of x. Validation (is_valid/validate) accepts ||b| - 1| <= tol.
 // Header-only, templated on the scalar, no allocation.
+#include <algorithm>
+#include <cmath>
+
 #include "liesvf/lie/common.hpp"
 
 namespace liesvf {
@@ -31,9 +34,12 @@ inline Mat3<typename Derived::Scalar> base_rotation(const Eigen::MatrixBase<Deri
     r01 = -k * x * y;
     r11 = S(1) - k * y * y;
   } else {
-    const S s = std::hypot(x, y);
-    if (s == S(0)) return Vec3<S>(S(1), S(-1), S(-1)).asDiagonal();
-    const S cx = x / s, cy = y / s, m = S(1) - z;  // x^2/(1+z) = cx^2 (1 - z)
+    // The direction (cx, cy) of (x, y), scaled by the larger component first: near the south pole x and y can be
+    // subnormal, where hypot(x, y) and x / hypot carry a bit or two of precision and (cx, cy) was not unit.
+    const S big = std::max(std::abs(x), std::abs(y));
+    if (big == S(0)) return Vec3<S>(S(1), S(-1), S(-1)).asDiagonal();
+    const S ux = x / big, uy = y / big, s = std::hypot(ux, uy);
+    const S cx = ux / s, cy = uy / s, m = S(1) - z;  // x^2/(1+z) = cx^2 (1 - z)
     r00 = S(1) - m * cx * cx;
     r01 = -m * cx * cy;
     r11 = S(1) - m * cy * cy;
