@@ -20,7 +20,7 @@ option(LIESVF_BENCHMARKS "Build the Google Benchmark programs" OFF)
 option(LIESVF_NATIVE "Tune for this CPU (-march=native); never for wheels" OFF)
 option(LIESVF_SANITIZE "Build with -fsanitize=address,undefined" OFF)
 option(LIESVF_TSAN "Build with -fsanitize=thread" OFF)
-option(LIESVF_FUZZ "Build the libFuzzer harness tests/fuzz in the ASan+UBSan tree (clang: -DCMAKE_CXX_COMPILER=clang++-14)" OFF)
+option(LIESVF_FUZZ "Build the libFuzzer harness tests/fuzz (clang: -DCMAKE_CXX_COMPILER=clang++-14)" OFF)
 
 # pin's wheel ships its own urdfdom/Eigen under the venv; always prefer Debian's.
 list(PREPEND CMAKE_PREFIX_PATH /usr/lib/x86_64-linux-gnu/cmake /usr/lib/x86_64-linux-gnu/urdfdom/cmake /usr/share/eigen3/cmake)
@@ -33,15 +33,6 @@ find_package(Threads REQUIRED)
 add_compile_options(-Wall -Wextra)
 if(LIESVF_NATIVE)
   add_compile_options(-march=native)
-endif()
-if(LIESVF_FUZZ)
-  # One ASan + UBSan tree serves the gtests and the fuzzer (scripts/test_hardening.sh): everything carries the
-  # fuzzer's coverage hooks (-fsanitize=fuzzer-no-link; outside the fuzzer the sanitizer runtime ignores them).
-  if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
-    message(FATAL_ERROR "LIESVF_FUZZ needs clang: configure with -DCMAKE_CXX_COMPILER=clang++-14")
-  endif()
-  set(LIESVF_SANITIZE ON)
-  add_compile_options(-fsanitize=fuzzer-no-link)
 endif()
 if(LIESVF_SANITIZE)
   add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=all)
@@ -150,11 +141,21 @@ if(LIESVF_BENCHMARKS)
   endforeach()
 endif()
 
-# --- fuzzing: the field-file loader under libFuzzer + ASan/UBSan (the instrumented library linked in) -------------
+# --- fuzzing: the field-file loader under libFuzzer + ASan/UBSan (sources compiled in, instrumented) ---------
+# (A try to build it in the gtests' ASan tree, with -fsanitize=fuzzer-no-link everywhere, made the ASan soak 2.5x
+# slower per update, over its CPU-time budget: docs/reliability.md, "The test run".)
 if(LIESVF_FUZZ)
-  add_executable(fuzz_safetensors ${PROJECT_SOURCE_DIR}/tests/fuzz/fuzz_safetensors.cpp)
-  target_link_libraries(fuzz_safetensors PRIVATE liesvf)
-  target_link_options(fuzz_safetensors PRIVATE -fsanitize=fuzzer)
+  if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
+    message(FATAL_ERROR "LIESVF_FUZZ needs clang: configure with -DCMAKE_CXX_COMPILER=clang++-14")
+  endif()
+  # The whole field layer (the loader and everything it calls); it needs neither KDL nor urdfdom.
+  file(GLOB_RECURSE LIESVF_FIELD_SOURCES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/cpp/src/field/*.cpp)
+  add_executable(fuzz_safetensors ${PROJECT_SOURCE_DIR}/tests/fuzz/fuzz_safetensors.cpp ${LIESVF_FIELD_SOURCES})
+  target_include_directories(fuzz_safetensors PRIVATE ${PROJECT_SOURCE_DIR}/cpp/include)
+  target_link_libraries(fuzz_safetensors PRIVATE Eigen3::Eigen nlohmann_json::nlohmann_json Threads::Threads)
+  target_compile_options(fuzz_safetensors PRIVATE -g -fno-omit-frame-pointer
+                         -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=undefined)
+  target_link_options(fuzz_safetensors PRIVATE -fsanitize=fuzzer,address,undefined)
   # Smoke run for ctest: new inputs go to the build tree, never into the committed seed corpus.
   enable_testing()
   file(MAKE_DIRECTORY ${CMAKE_BINARY_DIR}/fuzz_corpus)

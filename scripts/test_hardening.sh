@@ -1,15 +1,14 @@
 #!/usr/bin/env bash
-# Reliability checks run by scripts/test.sh beside pytest (docs/reliability.md):
-#   1. ASan + UBSan build (build/asan, clang++-14) of the whole gtest suite and of the fuzzer, run with ctest: any
-#      finding fails. One tree for both: its code carries libFuzzer's coverage hooks (-DLIESVF_FUZZ=ON).
+# Reliability checks run by CI after scripts/test.sh's own tests (docs/reliability.md):
+#   1. ASan + UBSan build (build/asan) of the whole gtest suite, run with ctest: any finding fails.
 #   2. ThreadSanitizer build (build/tsan) of the concurrency tests (controller set_target/update hand-over, the
 #      multi-threaded batch evaluation of an Euler and of a spline field): any data race fails.
-#   3. libFuzzer run of the field-file loader (build/asan/fuzz_safetensors) for LIESVF_FUZZ_SECONDS (default 60)
-#      on a scratch copy of the checked-in corpus tests/fuzz/corpus (never written to; an Euler and a spline export
+#   3. libFuzzer run of the field-file loader (build/fuzz, clang++-14) for LIESVF_FUZZ_SECONDS (default 60) on a
+#      scratch copy of the checked-in corpus tests/fuzz/corpus (never written to; an Euler and a spline export
 #      per group, tests/fuzz/make_corpus.py): any crash, leak, sanitizer report, timeout or out-of-memory fails.
 # Knobs: JOBS (build parallelism, default nproc), LIESVF_FUZZ_SECONDS, LIESVF_SOAK_STEPS (soak steps under ASan,
 # default 200000: the soak test needs >= 10 targets of 20000 steps), LIESVF_HARDENING (the parts to run, default
-# "asan soak tsan fuzz"), LIESVF_HARDENING_SKIP=1 (skip everything, for quick local runs of scripts/test.sh).
+# "asan tsan fuzz"), LIESVF_HARDENING_SKIP=1 (skip everything, for quick local runs of scripts/test.sh).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 if [ "${LIESVF_HARDENING_SKIP:-0}" = "1" ]; then
@@ -18,7 +17,7 @@ if [ "${LIESVF_HARDENING_SKIP:-0}" = "1" ]; then
 fi
 JOBS=${JOBS:-$(nproc)}
 FUZZ_SECONDS=${LIESVF_FUZZ_SECONDS:-60}
-PARTS=" ${LIESVF_HARDENING:-asan soak tsan fuzz} "
+PARTS=" ${LIESVF_HARDENING:-asan tsan fuzz} "
 want() { [[ "$PARTS" == *" $1 "* ]]; }
 ROOT=$(pwd)
 CMAKE="$ROOT/.venv/bin/cmake"
@@ -31,7 +30,7 @@ T0=$(date +%s)
 stamp() { echo "[hardening] $1 ($(( $(date +%s) - T0 )) s)"; }
 
 # clang + its sanitizer/fuzzer runtimes (Debian 12: clang-14, libclang-rt-14-dev); setup.sh installs them too.
-if { want asan || want fuzz; } && { ! command -v clang++-14 >/dev/null 2>&1 || ! dpkg -s libclang-rt-14-dev >/dev/null 2>&1; }; then
+if want fuzz && { ! command -v clang++-14 >/dev/null 2>&1 || ! dpkg -s libclang-rt-14-dev >/dev/null 2>&1; }; then
   echo "[hardening] apt-get install clang-14 libclang-rt-14-dev"
   SUDO=""; [ "$(id -u)" -ne 0 ] && SUDO="sudo"
   $SUDO apt-get update -qq
@@ -44,21 +43,15 @@ export UBSAN_OPTIONS="halt_on_error=1:print_stacktrace=1"
 export TSAN_OPTIONS="halt_on_error=1:second_deadlock_stack=1"
 
 # --- 1. ASan + UBSan: the whole gtest suite ------------------------------------------------------------------
-if want asan || want fuzz; then
-stamp "ASan+UBSan build (build/asan, clang++-14: the gtests and the fuzzer)"
-"$CMAKE" -S . -B build/asan -G Ninja -DCMAKE_MAKE_PROGRAM="$NINJA" "${SAN_FLAGS[@]}" -DCMAKE_CXX_COMPILER=clang++-14 \
-  -DLIESVF_SANITIZE=ON -DLIESVF_FUZZ=ON -DLIESVF_TESTS=ON -DLIESVF_APPS=OFF -DLIESVF_PYTHON=OFF >/dev/null
-if want asan; then "$CMAKE" --build build/asan -j "$JOBS"; else "$CMAKE" --build build/asan -j "$JOBS" --target fuzz_safetensors; fi
-fi
 if want asan; then
+stamp "ASan+UBSan build (build/asan)"
+"$CMAKE" -S . -B build/asan -G Ninja -DCMAKE_MAKE_PROGRAM="$NINJA" "${SAN_FLAGS[@]}" \
+  -DLIESVF_SANITIZE=ON -DLIESVF_TESTS=ON -DLIESVF_APPS=OFF -DLIESVF_PYTHON=OFF >/dev/null
+"$CMAKE" --build build/asan -j "$JOBS"
 stamp "ASan+UBSan ctest"
-(cd build/asan && "$CTEST" --output-on-failure -j "$JOBS" -L cpp -E '^Soak\.')
-fi
-# The soak runs alone (the part "soak"; scripts/test.sh runs it after pytest): it bounds the CPU time of the worst
-# updates, which other processes on the same cores skew (beside pytest, p99.99 was 3.3 ms against a 3 ms budget).
-if want soak; then
-stamp "ASan+UBSan soak, alone"
-(cd build/asan && LIESVF_SOAK_STEPS=${LIESVF_SOAK_STEPS:-200000} "$CTEST" --output-on-failure -R '^Soak\.')
+# The soak test runs alone afterwards: it bounds the worst single update's wall time, which parallel tests skew.
+(cd build/asan && "$CTEST" --output-on-failure -j "$JOBS" -L cpp -E '^Soak\.' &&
+  LIESVF_SOAK_STEPS=${LIESVF_SOAK_STEPS:-200000} "$CTEST" --output-on-failure -R '^Soak\.')
 fi
 
 # --- 2. ThreadSanitizer: the concurrent tests only -------------------------------------------------------------
@@ -75,13 +68,17 @@ fi
 
 # --- 3. libFuzzer: the field-file loader --------------------------------------------------------------------
 if want fuzz; then
-stamp "fuzz run (${FUZZ_SECONDS} s, build/asan/fuzz_safetensors)"
-WORK=build/asan/fuzz-ci
+stamp "fuzz build (build/fuzz, clang++-14)"
+"$CMAKE" -S . -B build/fuzz -G Ninja -DCMAKE_MAKE_PROGRAM="$NINJA" -DCMAKE_CXX_COMPILER=clang++-14 \
+  -DCMAKE_BUILD_TYPE=RelWithDebInfo -DLIESVF_FUZZ=ON -DLIESVF_TESTS=OFF -DLIESVF_APPS=OFF -DLIESVF_PYTHON=OFF >/dev/null
+"$CMAKE" --build build/fuzz -j "$JOBS" --target fuzz_safetensors
+stamp "fuzz run (${FUZZ_SECONDS} s)"
+WORK=build/fuzz/ci
 rm -rf "$WORK"
 mkdir -p "$WORK/corpus" "$WORK/artifacts"
 cp tests/fuzz/corpus/* "$WORK/corpus/"
 set +e
-build/asan/fuzz_safetensors -max_total_time="$FUZZ_SECONDS" -max_len=4096 -rss_limit_mb=1024 -timeout=10 \
+build/fuzz/fuzz_safetensors -max_total_time="$FUZZ_SECONDS" -max_len=4096 -rss_limit_mb=1024 -timeout=10 \
   -print_final_stats=1 -dict=tests/fuzz/safetensors.dict -artifact_prefix="$WORK/artifacts/" \
   "$WORK/corpus" >"$WORK/fuzz.log" 2>&1
 rc=$?
