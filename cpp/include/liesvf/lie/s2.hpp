@@ -11,6 +11,7 @@
 // Header-only, templated on the scalar, no allocation.
 #include <algorithm>
 #include <cmath>
+#include <limits>
 
 #include "liesvf/lie/common.hpp"
 
@@ -34,11 +35,13 @@ inline Mat3<typename Derived::Scalar> base_rotation(const Eigen::MatrixBase<Deri
     r01 = -k * x * y;
     r11 = S(1) - k * y * y;
   } else {
-    // The direction (cx, cy) of (x, y), scaled by the larger component first: near the south pole x and y can be
-    // subnormal, where hypot(x, y) and x / hypot carry a bit or two of precision and (cx, cy) was not unit.
     const S big = std::max(std::abs(x), std::abs(y));
     if (big == S(0)) return Vec3<S>(S(1), S(-1), S(-1)).asDiagonal();
-    const S ux = x / big, uy = y / big, s = std::hypot(ux, uy);
+    // The direction (cx, cy) of (x, y). A hair from the south pole x and y can be subnormal, where x / hypot(x, y)
+    // keeps a bit or two of precision and (cx, cy) was not unit: there (x, y) is scaled by its larger component
+    // first. Elsewhere the plain quotient (the same numbers as before that case was handled).
+    const bool tiny = big < std::numeric_limits<S>::min() / std::numeric_limits<S>::epsilon();
+    const S ux = tiny ? x / big : x, uy = tiny ? y / big : y, s = std::hypot(ux, uy);
     const S cx = ux / s, cy = uy / s, m = S(1) - z;  // x^2/(1+z) = cx^2 (1 - z)
     r00 = S(1) - m * cx * cx;
     r01 = -m * cx * cy;
