@@ -15,7 +15,8 @@ import pytest
 import liesvf
 
 PACKAGE = Path(liesvf.__file__).resolve().parent
-REPO = PACKAGE.parent.parent if (PACKAGE.parent.parent / "cpp").is_dir() else None
+#: the source tree these tests came from (the package under test may be the installed copy)
+REPO = Path(__file__).resolve().parents[2] if (Path(__file__).resolve().parents[2] / "cpp").is_dir() else None
 
 #: Modules that forwarded to a layer's module, removed: nothing may import them, and they must not come back.
 GONE_MODULES = ["liesvf.models", "liesvf.spline", "liesvf.speed_factor", "liesvf.mujoco_sim", "liesvf.robots",
