@@ -66,6 +66,8 @@ if(LIESVF_PYTHON)
   find_package(Python 3.9 COMPONENTS Interpreter Development.Module REQUIRED)
   find_package(pybind11 2.12 CONFIG REQUIRED)
   file(GLOB LIESVF_BINDINGS CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/bindings/*.cpp)
+  # No link-time optimisation: the bindings only call into the (non-LTO) library, and LTO cost ~50 s per link.
+  set(CMAKE_INTERPROCEDURAL_OPTIMIZATION OFF)
   pybind11_add_module(_core ${LIESVF_BINDINGS})
   target_link_libraries(_core PRIVATE liesvf)
   if(SKBUILD)
@@ -109,6 +111,12 @@ if(LIESVF_TESTS)
       "${PROJECT_SOURCE_DIR}/cpp/include/liesvf/errors.hpp" "${PROJECT_SOURCE_DIR}/cpp/include/liesvf/lie/lie.hpp"
       "${PROJECT_SOURCE_DIR}/cpp/include/liesvf/field/vector_field.hpp"
       "${PROJECT_SOURCE_DIR}/cpp/include/liesvf/control/controller.hpp")
+  # The tests' shared helpers and reference SVD, compiled once (each cost ~12-20 s of compile per test file).
+  add_library(liesvf_test_support STATIC ${PROJECT_SOURCE_DIR}/tests/cpp/field_test_helpers.cpp
+              ${PROJECT_SOURCE_DIR}/tests/cpp/safetensors_writer.cpp ${PROJECT_SOURCE_DIR}/tests/cpp/reference_linalg.cpp
+              ${PROJECT_SOURCE_DIR}/tests/cpp/spline_test_helpers.cpp)
+  target_include_directories(liesvf_test_support PUBLIC ${PROJECT_SOURCE_DIR}/tests/cpp)
+  target_link_libraries(liesvf_test_support PUBLIC liesvf GTest::gtest PRIVATE nlohmann_json::nlohmann_json)
   set(LIESVF_PCH_OWNER "")
   foreach(test_src ${LIESVF_TEST_SOURCES})
     get_filename_component(test_name ${test_src} NAME_WE)
@@ -117,7 +125,8 @@ if(LIESVF_TESTS)
     endif()
     add_executable(${test_name} ${test_src})
     target_include_directories(${test_name} PRIVATE ${PROJECT_SOURCE_DIR}/tests/cpp)
-    target_link_libraries(${test_name} PRIVATE liesvf GTest::gtest GTest::gtest_main nlohmann_json::nlohmann_json)
+    target_link_libraries(${test_name} PRIVATE liesvf liesvf_test_support GTest::gtest GTest::gtest_main
+                          nlohmann_json::nlohmann_json)
     target_compile_definitions(${test_name} PRIVATE
       LIESVF_SOURCE_DIR="${PROJECT_SOURCE_DIR}" LIESVF_TEST_DATA_DIR="${PROJECT_SOURCE_DIR}/tests/data")
     if(LIESVF_PCH_OWNER)

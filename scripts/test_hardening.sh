@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
 # Reliability checks run by CI after scripts/test.sh's own tests (docs/reliability.md):
 #   1. ASan + UBSan build (build/asan) of the whole gtest suite, run with ctest: any finding fails.
-#   2. ThreadSanitizer build (build/tsan) of the concurrency tests (controller set_target/update hand-over, the
-#      multi-threaded batch evaluation of an Euler and of a spline field): any data race fails.
+#   2. ThreadSanitizer build (build/tsan) of the concurrency tests, tests/cpp/test_concurrency.cpp (controller
+#      set_target/update hand-over, RealtimeBuffer, the multi-threaded batch evaluation of an Euler and of a spline
+#      field): any data race fails.
 #   3. libFuzzer run of the field-file loader (build/fuzz, clang++-14) for LIESVF_FUZZ_SECONDS (default 60) on a
 #      scratch copy of the checked-in corpus tests/fuzz/corpus (never written to; an Euler and a spline export
 #      per group, tests/fuzz/make_corpus.py): any crash, leak, sanitizer report, timeout or out-of-memory fails.
@@ -56,14 +57,12 @@ fi
 
 # --- 2. ThreadSanitizer: the concurrent tests only -------------------------------------------------------------
 if want tsan; then
-stamp "TSan build (build/tsan: test_controller, test_evaluator, test_spline_flow)"
+stamp "TSan build (build/tsan: test_concurrency)"
 "$CMAKE" -S . -B build/tsan -G Ninja -DCMAKE_MAKE_PROGRAM="$NINJA" "${SAN_FLAGS[@]}" \
   -DLIESVF_TSAN=ON -DLIESVF_TESTS=ON -DLIESVF_APPS=OFF -DLIESVF_PYTHON=OFF >/dev/null
-"$CMAKE" --build build/tsan -j "$JOBS" --target test_controller test_evaluator test_spline_flow
+"$CMAKE" --build build/tsan -j "$JOBS" --target test_concurrency
 stamp "TSan run"
-build/tsan/test_controller --gtest_filter='Concurrency.*:ClosedLoop.TargetMovedFromAnotherThreadMidRun'
-build/tsan/test_evaluator --gtest_filter='VectorField.BatchEvaluateMatchesSingleEvaluations'
-build/tsan/test_spline_flow --gtest_filter='SplineFlow.BatchEvaluateOnThreadsMatchesSingleEvaluations'
+build/tsan/test_concurrency
 fi
 
 # --- 3. libFuzzer: the field-file loader --------------------------------------------------------------------

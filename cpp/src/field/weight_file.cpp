@@ -1,7 +1,7 @@
 // Checked reading of a field file's metadata and tensors: see weight_file.hpp.
 #include "weight_file.hpp"
 
-#include <Eigen/SVD>
+#include <Eigen/Eigenvalues>
 #include <algorithm>
 #include <cmath>
 #include <limits>
@@ -93,9 +93,20 @@ Eigen::MatrixXd matrix_tensor(const SafeTensors& st, const std::string& name, in
   return W;
 }
 
+// sigma_max(W) = sqrt(lambda_max) of the smaller Gram matrix: relative error ~ n eps, as an SVD's, and
+// milliseconds at 512x512 (JacobiSVD: 8 s); BDCSVD cost 74 s of compile time at -O3 in every build tree.
+namespace {
+double largest_singular_value(const Eigen::MatrixXd& W) {
+  if (W.size() == 0) return 0.0;
+  const Eigen::MatrixXd G = W.rows() >= W.cols() ? Eigen::MatrixXd(W.transpose() * W) : Eigen::MatrixXd(W * W.transpose());
+  const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eig(G, Eigen::EigenvaluesOnly);
+  return std::sqrt(std::max(eig.eigenvalues().maxCoeff(), 0.0));
+}
+}  // namespace
+
 Eigen::MatrixXd spectrally_normalised_weight(const SafeTensors& st, const std::string& name, int out, int in) {
   Eigen::MatrixXd W = matrix_tensor(st, name, out, in);
-  const double sigma = Eigen::BDCSVD<Eigen::MatrixXd>(W).singularValues()(0);  // JacobiSVD: 8 s at 512x512
+  const double sigma = largest_singular_value(W);
   if (!(sigma <= 1.0 + kSpectralTol)) {
     std::ostringstream os;
     os.precision(17);

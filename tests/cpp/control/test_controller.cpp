@@ -7,7 +7,6 @@
 #include <gtest/gtest.h>
 
 #include <Eigen/Geometry>
-#include <Eigen/SVD>
 #include <algorithm>
 #include <array>
 #include <atomic>
@@ -27,6 +26,7 @@
 #include "liesvf/field/analytic_field.hpp"
 
 #include "alloc_counter.hpp"
+#include "reference_linalg.hpp"
 
 using liesvf_test::g_allocations;
 using liesvf_test::g_counting;
@@ -63,14 +63,14 @@ double rot_err(const Mat4& A, const Mat4& B) {
 
 // Reference damped inverse from the SVD of J (not the controller's eigen-decomposition of J J^T).
 Vec reference_dls(const Jac& J, const liesvf::Vector6d& x, double lmax, double eps) {
-  Eigen::JacobiSVD<Eigen::MatrixXd> svd(J, Eigen::ComputeFullU | Eigen::ComputeFullV);
-  const auto& s = svd.singularValues();
-  Eigen::VectorXd y = svd.matrixU().transpose() * x;
+  const liesvf_test::FullSvd svd = liesvf_test::full_svd(J);
+  const Eigen::VectorXd& s = svd.s;
+  Eigen::VectorXd y = svd.U.transpose() * x;
   Eigen::VectorXd out = Eigen::VectorXd::Zero(J.cols());
   for (Eigen::Index i = 0; i < s.size(); ++i) {
     const double l2 = s(i) < eps ? lmax * lmax * (1 - (s(i) / eps) * (s(i) / eps)) : 0.0;
     const double d = s(i) * s(i) + l2;
-    if (d > 0) out += svd.matrixV().col(i) * (s(i) / d * y(i));
+    if (d > 0) out += svd.V.col(i) * (s(i) / d * y(i));
   }
   return out;
 }
@@ -172,19 +172,19 @@ TEST(VelocityController, UndampedIsTheMinimumNormPseudoInverse) {
     Vec qt = q;
     for (int i = 0; i < 7; ++i) qt(i) += 0.3 * u(rng);
     const Jac J = r.jacobian(q);
-    Eigen::JacobiSVD<Eigen::MatrixXd> svd(J, Eigen::ComputeThinU | Eigen::ComputeThinV);
     ControllerParams p;
     p.singular_threshold = 0.05;
-    if (svd.singularValues().minCoeff() < 0.06) continue;  // keep clear of the damped band
+    const double s_min = liesvf_test::singular_values(J).minCoeff();
+    if (s_min < 0.06) continue;  // keep clear of the damped band
     Rig s(r, r.fk(qt), p);
     ASSERT_TRUE(s.ctrl.update(q, 0.0));
     liesvf::Vector6d xi;
     ASSERT_TRUE(s.field->twist(r.fk(q), r.fk(qt), xi));
-    const Vec ref = svd.solve(xi);
+    const Vec ref = liesvf_test::min_norm_solve(J, xi);
     EXPECT_LT((s.ctrl.command() - ref).norm(), 1e-9 * (1 + ref.norm()));
     EXPECT_LT((J * s.ctrl.command() - xi).norm(), 1e-9 * (1 + xi.norm()));
     EXPECT_EQ(s.ctrl.damping(), 0.0);
-    EXPECT_NEAR(s.ctrl.min_singular_value(), svd.singularValues().minCoeff(), 1e-9);
+    EXPECT_NEAR(s.ctrl.min_singular_value(), s_min, 1e-9);
     ++checked;
   }
   EXPECT_GT(checked, 20);
@@ -522,47 +522,6 @@ TEST(ClosedLoop, PlanarArmConvergesFromRandomStarts) {
   EXPECT_EQ(res.limit_violations, 0);
 }
 
-TEST(ClosedLoop, TargetMovedFromAnotherThreadMidRun) {
-  const Robot r = kuka();
-  const Mat4 H1 = r.fk(kuka_goal());
-  Vec g2 = kuka_goal();
-  g2(0) -= 0.4;
-  g2(3) += 0.3;
-  g2(5) -= 0.3;
-  const Mat4 H2 = r.fk(g2);
-  auto field = std::make_shared<LogLinearField>(2.5, 2.5, H1);
-  ControllerParams p;
-  p.period = 1.0 / 200.0;
-  VelocityController ctrl(r, field, p);
-  Vec q0 = kuka_goal();
-  q0(1) += 0.3;
-  liesvf::Sim sim(r, q0);
-  std::atomic<int> row{0};
-  std::atomic<bool> written{false};
-  std::thread other([&] {
-    while (row.load() < 800) std::this_thread::yield();
-    ctrl.set_target(H2, 0.0);
-    written = true;
-  });
-  liesvf::SimulateOptions opt;
-  opt.rate = 200.0;
-  opt.seconds = 10.0;
-  opt.on_step = [&](int k, double) {
-    row = k;
-    if (k == 800)  // hand-shake so the change lands mid-run even on a loaded machine
-      while (!written.load()) std::this_thread::yield();
-  };
-  const auto tr = liesvf::simulate(ctrl, sim, opt);
-  other.join();
-  // Converged to H1 before the change, then to H2.
-  EXPECT_LT(tr.position_error(799), 1e-3);
-  EXPECT_TRUE(tr.target[799].isApprox(H1));
-  EXPECT_TRUE(tr.target[800].isApprox(H2));
-  EXPECT_GT(tr.position_error(800), 0.05);
-  Mat4 final_pose = r.fk(tr.q.row(tr.rows() - 1).transpose());
-  EXPECT_LT(pos_err(final_pose, H2), 1e-3);
-  EXPECT_LT(rot_err(final_pose, H2), 1e-3);
-}
 
 TEST(ClosedLoop, RecoversFromPushesWithLagAndNoise) {
   const Robot r = kuka();
@@ -786,98 +745,6 @@ TEST(RealTime, UpdateCostKuka) {
                 null ? " + null space" : "", us[N / 2], us[static_cast<size_t>(0.99 * N)], us.back(), N);
     EXPECT_TRUE(c.command().allFinite());
   }
-}
-
-// ---- concurrency: set_target vs update ---------------------------------------------------------------------
-
-// Records what target the field was handed; a consistent target has p = (c, c, c) and R = Rz(c).
-class CheckingField : public liesvf::TaskSpaceField {
- public:
-  long seen = 0, torn = 0;
-  double last_c = -1;
-  long backwards = 0;
-  static Mat4 make(double c) {
-    Mat4 H = Mat4::Identity();
-    H.topLeftCorner<3, 3>() = Eigen::AngleAxisd(c, Eigen::Vector3d::UnitZ()).toRotationMatrix();
-    H.topRightCorner<3, 1>().setConstant(c);
-    return H;
-  }
-  bool twist(const Mat4&, const Mat4& target, liesvf::Vector6d& out) noexcept override {
-    const double c = target(0, 3);
-    ++seen;
-    if (!(target(1, 3) == c && target(2, 3) == c && target(0, 0) == std::cos(c) && target(1, 0) == std::sin(c)))
-      ++torn;
-    if (c < last_c) ++backwards;  // the writer's values increase: the reader must never go back in time
-    last_c = c;
-    out.setZero();
-    return true;
-  }
-  Mat4 default_target() const override { return make(0.0); }
-};
-
-TEST(Concurrency, SetTargetWhileUpdatingNeverTears) {
-  const Robot r = kuka();
-  CheckingField field;
-  VelocityController c;
-  c.configure(r, &field, ControllerParams{});  // non-owning
-  // Both sides run for the whole test: the writer until the reader is done, the reader for a fixed count.
-  std::atomic<bool> reader_done{false};
-  std::atomic<int> writes{0};
-  std::thread writer([&] {
-    int k = 0;
-    while (!reader_done.load() || k < 1000) {
-      ++k;
-      c.set_target(CheckingField::make(1e-6 * k), 0.0);
-    }
-    writes = k;
-  });
-  Vec q = kuka_goal();
-  long updates = 0, failed = 0, torn_used = 0;
-  for (; updates < 30000; ++updates) {
-    failed += !c.update(q, 0.0);
-    const Mat4& used = c.target();
-    torn_used += used(1, 3) != used(0, 3);
-  }
-  reader_done = true;
-  EXPECT_EQ(failed, 0);
-  EXPECT_EQ(torn_used, 0);
-  writer.join();
-  c.update(q, 0.0);
-  EXPECT_EQ(field.torn, 0);
-  EXPECT_EQ(field.backwards, 0);
-  EXPECT_EQ(c.target()(0, 3), 1e-6 * writes.load());  // the last write is what the reader ends on
-  std::printf("[concurrency] %ld updates against %d set_target calls\n", updates, writes.load());
-}
-
-TEST(Concurrency, RealtimeBufferLargePayload) {
-  struct Payload {
-    std::array<double, 64> v{};
-  };
-  liesvf::RealtimeBuffer<Payload> buf;
-  std::atomic<bool> done{false};
-  auto writer = [&](int id) {
-    Payload p;
-    for (int k = 1; k <= 20000; ++k) {
-      p.v.fill(id * 1e6 + k);
-      buf.write(p);
-    }
-  };
-  std::thread w1(writer, 1), w2(writer, 2);  // two writers: serialised among themselves
-  std::thread closer([&] {
-    w1.join();
-    w2.join();
-    done = true;
-  });
-  long reads = 0, torn = 0;
-  while (!done.load() || reads < 1000) {
-    const Payload& p = buf.read();
-    for (double x : p.v) torn += x != p.v[0];
-    ++reads;
-  }
-  closer.join();
-  EXPECT_EQ(torn, 0);
-  const double last = buf.read().v[0];
-  EXPECT_TRUE(last == 1e6 + 20000 || last == 2e6 + 20000);
 }
 
 }  // namespace

@@ -16,13 +16,13 @@
 #include <string>
 #include <vector>
 
-#include <Eigen/SVD>
 
 #include "liesvf/control/controller.hpp"
 #include "liesvf/control/robot.hpp"
 #include "liesvf/control/sim.hpp"
 #include "liesvf/field/task_adapters.hpp"
 #include "liesvf/field/vector_field.hpp"
+#include "reference_linalg.hpp"
 
 
 // The per-update CPU-time budget: 1 ms for an optimised build; sanitizer instrumentation (ASan/TSan, the hardening
@@ -82,8 +82,7 @@ TEST(Soak, LearnedFieldMovingTargetAndPushes) {
     for (;;) {
       Eigen::VectorXd q = home;
       for (int i = 0; i < 7; ++i) q(i) += jitter(rng);
-      const Eigen::JacobiSVD<Eigen::MatrixXd> svd(robot.jacobian(q));
-      if (svd.singularValues().minCoeff() > 0.1) return robot.fk(q);
+      if (liesvf_test::singular_values(robot.jacobian(q)).minCoeff() > 0.1) return robot.fk(q);
     }
   };
   const long steps = soak_steps();

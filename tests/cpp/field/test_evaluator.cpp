@@ -7,7 +7,6 @@
 #include <gtest/gtest.h>
 
 #include <Eigen/Geometry>
-#include <Eigen/SVD>
 #include <algorithm>
 #include <atomic>
 #include <cmath>
@@ -22,6 +21,7 @@
 #include "liesvf/field/task_adapters.hpp"
 #include "liesvf/field/vector_field.hpp"
 #include "field_test_helpers.hpp"
+#include "reference_linalg.hpp"
 #include "safetensors_writer.hpp"
 #include "alloc_counter.hpp"
 
@@ -218,7 +218,7 @@ TEST(VectorField, StepJacobianSingularValuesAreCertified) {
         if (r > 0) u.tail(f.dim() - np) *= std::abs(un(gen)) / r;  // inside the ball
         Matrix J;
         f.flow(ws, u, &J);
-        const Eigen::VectorXd sv = Eigen::JacobiSVD<Eigen::MatrixXd>(Eigen::MatrixXd(J)).singularValues();
+        const Eigen::VectorXd sv = singular_values(Eigen::MatrixXd(J));
         smin = std::min(smin, sv.minCoeff());
         smax = std::max(smax, sv.maxCoeff());
       }
@@ -269,49 +269,6 @@ TEST(VectorField, CallerTargetEqualsAFieldStoredWithThatTarget) {
   }
 }
 
-TEST(VectorField, BatchEvaluateMatchesSingleEvaluations) {
-  std::mt19937 gen(19);
-  for (Group g : kGroups) {
-    SCOPED_TRACE(liesvf::group_name(g));
-    const VectorField f = field_for(g, 23);
-    VectorField::Workspace ws(f);
-    const std::size_t B = 300;
-    const int per = f.pose_rows() * f.pose_cols(), m = f.velocity_dim();
-    std::vector<double> poses(B * per);
-    std::vector<Eigen::MatrixXd> xs;
-    for (std::size_t i = 0; i < B; ++i) {
-      xs.push_back(random_pose(g, f.target(), bounds_of(f), gen, 1.2));
-      const std::vector<double> rm = row_major(xs.back());
-      std::copy(rm.begin(), rm.end(), poses.begin() + i * per);
-    }
-    for (int threads : {1, 3}) {
-      std::vector<double> out(B * m, NAN);
-      f.evaluate(poses.data(), B, out.data(), threads);
-      const Eigen::MatrixXd T2 = random_target(g, gen);
-      std::vector<double> out2(B * m, NAN);
-      f.evaluate(poses.data(), B, out2.data(), T2, threads);
-      for (std::size_t i = 0; i < B; i += 7) {
-        const Vector v = f.velocity(ws, xs[i]), v2 = f.velocity(ws, xs[i], T2);
-        for (int j = 0; j < m; ++j) {
-          EXPECT_EQ(out[i * m + j], v(j));
-          EXPECT_EQ(out2[i * m + j], v2(j));
-        }
-      }
-    }
-    // A bad pose is reported by index.
-    std::vector<double> bad = poses;
-    bad[200 * per] = NAN;
-    std::vector<double> out(B * m);
-    try {
-      f.evaluate(bad.data(), B, out.data(), 3);
-      ADD_FAILURE() << "no exception";
-    } catch (const DomainError& e) {
-      EXPECT_NE(std::string(e.what()).find("pose 200"), std::string::npos) << e.what();
-    }
-    EXPECT_THROW(f.evaluate(poses.data(), B, out.data(), Eigen::MatrixXd::Zero(f.pose_rows(), f.pose_cols())),
-                 DomainError);
-  }
-}
 
 TEST(VectorField, BadPosesAndTargets) {
   for (Group g : kGroups) {
