@@ -5,9 +5,10 @@
 #   bash scripts/test.sh [--long] [pytest arguments]
 #   --long   also the long runs afterwards (scripts/test_long.sh: the 10^7-step soak, 1.2M-input fuzzing, the
 #            paper's experiments at full settings; hours)
-# One step at a time: pytest's torch already uses both cores, and the soaks bound the CPU time of the worst
-# updates, which anything running beside them skews (measured: pytest and the C++ checks side by side took longer
-# than in turn, and the ASan soak's p99.99 went over its budget).
+# One stage at a time: the soaks bound the CPU time of the worst updates, which anything running beside them skews
+# (measured: pytest beside the C++ checks took longer than in turn, and the ASan soak's p99.99 went over budget).
+# Within the pytest stage, one worker per core (pytest-xdist), each with one torch thread (OMP_NUM_THREADS=1: two
+# workers of two threads each only time-slice), the long tests first (tests/python/conftest.py).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 LONG=0
@@ -25,7 +26,8 @@ LIESVF_BUILD_DIR=build/cpp LIESVF_BUILD_TESTS=1 bash scripts/setup.sh
 stamp "ctest"
 (cd build/cpp && ../../.venv/bin/ctest --output-on-failure -j "$JOBS")
 stamp "pytest"
-.venv/bin/python -m pytest -q tests/python --durations=25 "${PYTEST_ARGS[@]}"
+OMP_NUM_THREADS=1 .venv/bin/python -m pytest -q tests/python -n "$JOBS" --dist worksteal --durations=25 \
+  "${PYTEST_ARGS[@]}"
 stamp "installed-package example"
 bash scripts/check_example.sh build/cpp
 stamp "hardening: sanitizers, fuzzing (scripts/test_hardening.sh)"

@@ -83,7 +83,7 @@ def rollouts(field, starts: np.ndarray, dt: float, seconds: float) -> np.ndarray
     from .field import rollout
 
     steps = int(np.ceil(seconds / dt))
-    return np.stack([rollout(field, x0, dt, steps) for x0 in starts])
+    return np.swapaxes(rollout(field, np.asarray(starts, dtype=np.float64), dt, steps), 0, 1)  # all starts at once
 
 
 def _horizon(field, demos) -> float:

@@ -26,6 +26,7 @@ def write_so3_data(path, n=5, length=30):
     np.savez(path, poses=np.stack(poses), lengths=np.array(lengths), dt=0.1, group="SO3")
 
 
+@pytest.mark.slow
 def test_train_then_check(tmp_path, capsys):
     data = tmp_path / "so3.npz"
     write_so3_data(data)
@@ -164,6 +165,7 @@ def test_bad_arguments_exit_cleanly():
     assert proc.returncode == 2 and "Traceback" not in proc.stderr and "--iterations" in proc.stderr
 
 
+@pytest.mark.slow
 def test_demo_end_to_end_quick(tmp_path, capsys):
     """The README's main job, shortened: train the pouring field briefly, export, C++ closed loop x10."""
     out = tmp_path / "demo"

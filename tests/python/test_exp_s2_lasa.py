@@ -89,6 +89,7 @@ def float64_default():
     torch.set_default_dtype(saved)
 
 
+@pytest.mark.slow
 def test_quick_run_through_the_cli(tmp_path, float64_default):
     """BendedLine and CShape in quick mode: ours never fails from 1000 uniform starts on either; each coupling
     baseline fails on one of them (measured: affine traps 6.5 % of BendedLine's starts at the antipode, RFF 4.0 %
@@ -182,6 +183,7 @@ def test_models_do_not_depend_on_the_callers_default_dtype():
         torch.set_default_dtype(saved)
 
 
+@pytest.mark.slow
 def test_ray_backend_gives_the_local_numbers(tmp_path, float64_default):
     """Also: the local pool's forked workers inherit this process's float64 default dtype, Ray's fresh workers do
     not; the numbers must not care."""

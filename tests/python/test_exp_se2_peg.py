@@ -153,6 +153,7 @@ def test_se2_task_field_is_the_projected_field(tmp_path, rng):
     assert tr["position_error"][-1] < 1e-3 and tr["rotation_error"][-1] < 1e-3
 
 
+@pytest.mark.slow
 def test_joint_space_field_is_stable_at_the_goal(rng):
     torch.manual_seed(1)
     m = models.JointSpaceField().eval()
@@ -172,6 +173,7 @@ def test_run_rejects_bad_arguments(tmp_path):
         se2_peg.run(str(tmp_path), quick=True, seeds=0)
 
 
+@pytest.mark.slow
 def test_quick_run(tmp_path):
     """``liesvf experiment se2-peg --quick``: what the measurements support (see docs/results.md)."""
     out = str(tmp_path / "peg")

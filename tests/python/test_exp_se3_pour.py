@@ -237,29 +237,41 @@ def test_run_rejects_bad_arguments(tmp_path):
 
 
 # ---------------------------------------------------------------------------------------------------------------
-@pytest.mark.slow
-def test_quick_run(tmp_path):
-    """``liesvf experiment se3-pour --quick``: what the measurements support (see docs/results.md)."""
-    out = str(tmp_path / "se3-pour")
-    res = run(out, quick=True)
+# The quick run, in two parts: ours at the quick settings (what the measurements support, docs/results.md), and
+# every model through the whole pipeline at a tiny budget (the baselines' quick-run numbers are reported, not
+# asserted: their closed loops in Python were 80 % of the quick run's time and tested nothing more than this).
+def _check_outputs(out, res, models, n):
     for name in ("results.json", "results.md", "paths.png", "errors.png", "success.png"):
         assert os.path.getsize(os.path.join(out, name)) > 0, name
     with open(os.path.join(out, "results.json")) as f:
         stored = json.load(f)
     assert stored["summary"] == json.loads(json.dumps(res["summary"]))
     summary = {(r["model"], r["set"]): r for r in res["summary"]}
-    n = {"close": 10, "far": 10, "random": SETTINGS["quick"]["n_random"], "push": 10, "target_change": 10}
-    for model in MODELS:
+    for model in models:
         for name in START_SETS:
             assert summary[model, name]["runs"] == n[name]
-    table = "\n".join(f"{m:6s} {s:14s} {summary[m, s]['successes']}/{summary[m, s]['runs']} "
-                      f"{summary[m, s]['failures']}" for m in MODELS for s in START_SETS)
-    print("\n" + table)
     for r in res["records"]:
         assert (r["failure"] is None) == r["success"], r
         assert r["failure"] is None or r["failure"] in FAILURE_CLASSES
         assert math.isfinite(r["final_position_error"]) and math.isfinite(r["final_rotation_error"])
-    ours = [r for r in res["records"] if r["model"] == "ours"]
+    # every model's held-out reproduction is measured
+    for j in res["jobs"]:
+        rep = j["info"]["reproduction"]
+        assert all(math.isfinite(v) and v >= 0 for v in rep["model"].values()), j["info"]
+    return summary
+
+
+@pytest.mark.slow
+def test_quick_run_of_ours(tmp_path):
+    """``liesvf experiment se3-pour --quick --models ours``: what the measurements support (docs/results.md)."""
+    out = str(tmp_path / "se3-pour")
+    res = run(out, quick=True, models=("ours",))
+    n = {"close": 10, "far": 10, "random": SETTINGS["quick"]["n_random"], "push": 10, "target_change": 10}
+    summary = _check_outputs(out, res, ("ours",), n)
+    table = "\n".join(f"ours {s:14s} {summary['ours', s]['successes']}/{summary['ours', s]['runs']} "
+                      f"{summary['ours', s]['failures']}" for s in START_SETS)
+    print("\n" + table)
+    ours = res["records"]
     # ours reaches the target from all of the paper's starts, also when pushed or when the target moves
     for name in ("close", "push", "target_change"):
         assert summary["ours", name]["successes"] == 10, table
@@ -267,14 +279,28 @@ def test_quick_run(tmp_path):
     assert all(r["field_alone_success"] for r in ours), table
     assert all(r["failure"] in (None,) + ARM_CLASSES for r in ours), table
     # the stability audit of the exported field (liesvf check): no random start on SE(3) fails
-    (info,) = [j["info"] for j in res["jobs"] if j["info"]["model"] == "ours"]
+    (info,) = [j["info"] for j in res["jobs"]]
     assert info["audit_starts"] == SETTINGS["quick"]["audit_starts"]
     assert info["audit_failures"] == 0, info
     assert info["audit_worst_position"] < 1e-3 and info["audit_worst_rotation"] < 1e-3, info
     assert info["audit_dt"] == 1.0 / SETTINGS["quick"]["rate"] and 0 < info["audit_max_speed"] < math.inf
     assert info["conditioning"]["slope_min"] > 0
-    # every model's held-out reproduction is measured (ours also against its straight-line prior)
-    for j in res["jobs"]:
-        rep = j["info"]["reproduction"]
-        assert all(math.isfinite(v) and v >= 0 for v in rep["model"].values()), j["info"]
+    # ours' held-out reproduction is also measured against its straight-line prior
     assert set(info["reproduction"]) == {"model", "prior"}
+
+
+TINY = {"train_steps": 10, "n_random": 2, "seconds": 1.0, "audit_starts": 20}
+
+
+def test_every_model_runs_through_the_pipeline(tmp_path):
+    """All models of ``liesvf experiment se3-pour`` (trained, closed loops from every start set, field alone,
+    failure classes, reproduction, audit, files) at a tiny budget: valid records and outputs for each."""
+    out = str(tmp_path / "se3-pour-tiny")
+    res = run(out, quick=True, settings=TINY)
+    assert res["settings"]["seconds"] == TINY["seconds"]
+    n = {"close": 10, "far": 10, "random": TINY["n_random"], "push": 10, "target_change": 10}
+    _check_outputs(out, res, MODELS, n)
+    assert {j["info"]["model"] for j in res["jobs"]} == set(MODELS)
+    audited = [j["info"] for j in res["jobs"] if "audit_starts" in j["info"]]
+    assert {i["model"] for i in audited} == {"ours", "ours_euler"}
+    assert all(i["audit_starts"] == TINY["audit_starts"] for i in audited)

@@ -54,6 +54,7 @@ def checkpoint_step(directory):
     return -1 if state is None else state["step"]
 
 
+@pytest.mark.slow
 def test_sigkill_at_random_moments_then_resume_is_exact(tmp_path):
     reference = str(tmp_path / "reference")
     run_child(reference)

@@ -81,6 +81,7 @@ def test_fit_reduces_the_loss(tmp_path):
     assert np.mean(res.train_mse[-10:]) < np.mean(res.train_mse[:10])
 
 
+@pytest.mark.slow
 def test_resume_gives_the_same_run(tmp_path):
     full, res_full, _ = small_fit(str(tmp_path / "a"))
     part_dir = str(tmp_path / "b")

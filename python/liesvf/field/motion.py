@@ -17,35 +17,36 @@ def move(group: str, x, v, dt: float) -> np.ndarray:
 
     SO2/SE2 rotate by ``theta_dot dt``, SO3/SE3 by ``Exp(omega dt)`` on the left (world-frame omega), SE
     positions move by ``p_dot dt``, S2 follows the great circle through ``x`` with initial velocity ``v``.
-    Shapes: ``x`` a pose of the group, ``v`` its velocity ``(m,)``; returns a new pose.
+    Shapes: ``x (*, *pose_shape)`` poses of the group, ``v (*, m)`` their velocities; returns new poses.
     """
     x = np.array(x, dtype=np.float64)
     v = np.asarray(v, dtype=np.float64)
     if group == "SO2":
-        return SO2.exp(v[0] * dt) @ x
+        return SO2.exp(v[..., 0] * dt) @ x
     if group == "SO3":
         return SO3.exp(v * dt) @ x
     if group == "SE2":
-        x[:2, :2] = SO2.exp(v[2] * dt) @ x[:2, :2]
-        x[:2, 2] += v[:2] * dt
+        x[..., :2, :2] = SO2.exp(v[..., 2] * dt) @ x[..., :2, :2]
+        x[..., :2, 2] += v[..., :2] * dt
         return x
     if group == "SE3":
-        x[:3, :3] = SO3.exp(v[3:] * dt) @ x[:3, :3]
-        x[:3, 3] += v[:3] * dt
+        x[..., :3, :3] = SO3.exp(v[..., 3:] * dt) @ x[..., :3, :3]
+        x[..., :3, 3] += v[..., :3] * dt
         return x
     if group == "S2":
-        s = float(np.linalg.norm(v))
-        if s == 0.0:
-            return x
-        y = np.cos(s * dt) * x + np.sin(s * dt) * (v / s)
-        return y / np.linalg.norm(y)
+        s = np.linalg.norm(v, axis=-1, keepdims=True)
+        still = s == 0.0
+        s_safe = np.where(still, 1.0, s)
+        y = np.cos(s_safe * dt) * x + np.sin(s_safe * dt) * (v / s_safe)
+        return np.where(still, x, y / np.linalg.norm(y, axis=-1, keepdims=True))
     raise ValueError(f"unknown group {group!r}")
 
 
 def rollout(field: VectorField, x0, dt: float, steps: int, target: Optional[np.ndarray] = None) -> np.ndarray:
-    """Integrate the field from ``x0`` with ``steps`` explicit steps of length ``dt`` (``move`` per step).
+    """Integrate the field from ``x0 (*, *pose_shape)`` (one start, or a batch evaluated together) with ``steps``
+    explicit steps of length ``dt`` (``move`` per step).
 
-    Returns the poses ``[steps + 1, *pose_shape]``, ``x0`` first.
+    Returns the poses ``[steps + 1, *, *pose_shape]``, ``x0`` first.
     """
     if not (dt > 0) or int(steps) < 0:
         raise ValueError("rollout: dt must be > 0 and steps >= 0")
