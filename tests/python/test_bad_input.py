@@ -51,9 +51,11 @@ def run_isolated(code, timeout=20, memory_mb=2048):
         resource.setrlimit(resource.RLIMIT_AS, ({memory_mb} << 20, {memory_mb} << 20))
         import liesvf
         """)
+    # the child imports the liesvf this process imported (not whatever another test left on sys.path)
+    path = os.pathsep.join([os.path.dirname(os.path.dirname(liesvf.__file__)), os.environ.get("PYTHONPATH", "")])
     try:
         r = subprocess.run([sys.executable, "-c", prelude + textwrap.dedent(code)], capture_output=True, text=True,
-                           timeout=timeout, env=dict(os.environ, PYTHONPATH=os.pathsep.join(sys.path)))
+                           timeout=timeout, env=dict(os.environ, PYTHONPATH=path))
     except subprocess.TimeoutExpired:
         return None, ""
     return r.returncode, r.stdout + r.stderr

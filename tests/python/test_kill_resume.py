@@ -1,9 +1,13 @@
 """Training killed with SIGKILL at random moments and resumed ends with the same weights as an uninterrupted run;
-no checkpoint on disk is ever half written; a damaged newest checkpoint falls back to the previous one."""
+no checkpoint on disk is ever half written; a damaged newest checkpoint falls back to the previous one.
+
+Each training run is a process of its own, forked from a multiprocessing forkserver that has imported torch and
+liesvf once (fresh interpreters, one per run, spent 40 % of the test's time importing them); SIGKILL ends it as it
+would any process."""
+import multiprocessing
 import os
 import random
 import signal
-import subprocess
 import sys
 import time
 
@@ -33,17 +37,34 @@ fit(model, demos, steps=int(sys.argv[2]), batch_size=32, eval_every=50, checkpoi
     checkpoint_every=5, resume=True, progress=False)
 """
 
-STEPS = 400
+STEPS = 100   # 5-10 steps pass between kills (measured: the sixth at step 35), so all six land before the end
+
+
+# torch._dynamo: torch imports it when the first optimiser is made
+_FORKSERVER = multiprocessing.get_context("forkserver")
+_FORKSERVER.set_forkserver_preload(["torch", "torch._dynamo", "liesvf.train"])
+
+
+def _train(directory, steps):
+    sys.argv = ["child", directory, str(steps)]
+    exec(compile(CHILD, "<child>", "exec"), {"__name__": "__child__"})
+
+
+def start_child(directory, steps):
+    proc = _FORKSERVER.Process(target=_train, args=(directory, steps))
+    proc.start()
+    return proc
 
 
 def run_child(directory, kill_after=None):
-    proc = subprocess.Popen([sys.executable, "-c", CHILD, directory, str(STEPS)])
+    proc = start_child(directory, STEPS)
     if kill_after is None:
-        assert proc.wait(timeout=600) == 0
+        proc.join(timeout=600)
+        assert proc.exitcode == 0
         return
     kill_after(proc)
-    proc.send_signal(signal.SIGKILL)
-    proc.wait(timeout=60)
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.join(timeout=60)
 
 
 def checkpoint_step(directory):
@@ -66,7 +87,7 @@ def test_sigkill_at_random_moments_then_resume_is_exact(tmp_path):
         def wait_then_kill(proc, last=last):
             # wait until this process has written a new checkpoint, then kill it at a random moment
             deadline = time.time() + 300
-            while time.time() < deadline and proc.poll() is None and checkpoint_step(interrupted) <= last:
+            while time.time() < deadline and proc.is_alive() and checkpoint_step(interrupted) <= last:
                 time.sleep(0.02)
             time.sleep(rnd.uniform(0.0, 0.4))
         run_child(interrupted, wait_then_kill)
@@ -92,8 +113,9 @@ def test_sigkill_at_random_moments_then_resume_is_exact(tmp_path):
 
 def test_damaged_newest_checkpoint_falls_back_to_previous(tmp_path):
     d = str(tmp_path)
-    proc = subprocess.Popen([sys.executable, "-c", CHILD, d, "30"])
-    assert proc.wait(timeout=600) == 0
+    proc = start_child(d, 30)
+    proc.join(timeout=600)
+    assert proc.exitcode == 0
     newest = os.path.join(d, CHECKPOINT_NAME)
     with open(newest, "r+b") as f:
         f.truncate(os.path.getsize(newest) // 3)
