@@ -151,9 +151,8 @@ if(LIESVF_BENCHMARKS)
 endif()
 
 # --- fuzzing: the field-file loader under libFuzzer + ASan/UBSan (sources compiled in, instrumented) ---------
-# scripts/test_hardening.sh builds it in the gtests' clang ASan tree: only this target's own copy of the field
-# sources carries the coverage hooks (with -fsanitize=fuzzer-no-link on the whole library the ASan soak was 2.5x
-# slower per update, over its CPU-time budget: docs/reliability.md, "The test run"). -O2 as in its own tree.
+# (A try to build it in the gtests' ASan tree, with -fsanitize=fuzzer-no-link everywhere, made the ASan soak 2.5x
+# slower per update, over its CPU-time budget: docs/reliability.md, "The test run".)
 if(LIESVF_FUZZ)
   if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
     message(FATAL_ERROR "LIESVF_FUZZ needs clang: configure with -DCMAKE_CXX_COMPILER=clang++-14")
@@ -163,7 +162,7 @@ if(LIESVF_FUZZ)
   add_executable(fuzz_safetensors ${PROJECT_SOURCE_DIR}/tests/fuzz/fuzz_safetensors.cpp ${LIESVF_FIELD_SOURCES})
   target_include_directories(fuzz_safetensors PRIVATE ${PROJECT_SOURCE_DIR}/cpp/include)
   target_link_libraries(fuzz_safetensors PRIVATE Eigen3::Eigen nlohmann_json::nlohmann_json Threads::Threads)
-  target_compile_options(fuzz_safetensors PRIVATE -O2 -g -fno-omit-frame-pointer
+  target_compile_options(fuzz_safetensors PRIVATE -g -fno-omit-frame-pointer
                          -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=undefined)
   target_link_options(fuzz_safetensors PRIVATE -fsanitize=fuzzer,address,undefined)
   # Smoke run for ctest: new inputs go to the build tree, never into the committed seed corpus.

@@ -1,12 +1,10 @@
 #!/usr/bin/env bash
 # Reliability checks run by CI after scripts/test.sh's own tests (docs/reliability.md):
-#   1. ASan + UBSan build (build/asan, clang++-14) of the whole gtest suite, run with ctest: any finding fails. The
-#      same tree builds the fuzzer (its own copy of the field sources, with libFuzzer's coverage hooks; the library
-#      the gtests link has none: with the hooks everywhere the ASan soak's updates were 2.5x slower).
+#   1. ASan + UBSan build (build/asan) of the whole gtest suite, run with ctest: any finding fails.
 #   2. ThreadSanitizer build (build/tsan) of the concurrency tests, tests/cpp/test_concurrency.cpp (controller
 #      set_target/update hand-over, RealtimeBuffer, the multi-threaded batch evaluation of an Euler and of a spline
 #      field): any data race fails.
-#   3. libFuzzer run of the field-file loader (build/asan/fuzz_safetensors) for LIESVF_FUZZ_SECONDS (default 60) on a
+#   3. libFuzzer run of the field-file loader (build/fuzz, clang++-14) for LIESVF_FUZZ_SECONDS (default 60) on a
 #      scratch copy of the checked-in corpus tests/fuzz/corpus (never written to; an Euler and a spline export
 #      per group, tests/fuzz/make_corpus.py): any crash, leak, sanitizer report, timeout or out-of-memory fails.
 # Knobs: JOBS (build parallelism, default nproc), LIESVF_FUZZ_SECONDS, LIESVF_SOAK_STEPS (soak steps under ASan,
@@ -33,7 +31,7 @@ T0=$(date +%s)
 stamp() { echo "[hardening] $1 ($(( $(date +%s) - T0 )) s)"; }
 
 # clang + its sanitizer/fuzzer runtimes (Debian 12: clang-14, libclang-rt-14-dev); setup.sh installs them too.
-if { want asan || want fuzz; } && { ! command -v clang++-14 >/dev/null 2>&1 || ! dpkg -s libclang-rt-14-dev >/dev/null 2>&1; }; then
+if want fuzz && { ! command -v clang++-14 >/dev/null 2>&1 || ! dpkg -s libclang-rt-14-dev >/dev/null 2>&1; }; then
   echo "[hardening] apt-get install clang-14 libclang-rt-14-dev"
   SUDO=""; [ "$(id -u)" -ne 0 ] && SUDO="sudo"
   $SUDO apt-get update -qq
@@ -47,13 +45,9 @@ export TSAN_OPTIONS="halt_on_error=1:second_deadlock_stack=1"
 
 # --- 1. ASan + UBSan: the whole gtest suite ------------------------------------------------------------------
 if want asan; then
-# The one clang ASan + UBSan tree: the gtests and the fuzzer (asan, fuzz, or both).
-asan_tree() {
-  "$CMAKE" -S . -B build/asan -G Ninja -DCMAKE_MAKE_PROGRAM="$NINJA" -DCMAKE_CXX_COMPILER=clang++-14 "${SAN_FLAGS[@]}" \
-    -DLIESVF_SANITIZE=ON -DLIESVF_TESTS="$1" -DLIESVF_FUZZ=ON -DLIESVF_APPS=OFF -DLIESVF_PYTHON=OFF >/dev/null
-}
-stamp "ASan+UBSan build (build/asan, clang++-14: the gtests and the fuzzer)"
-asan_tree ON
+stamp "ASan+UBSan build (build/asan)"
+"$CMAKE" -S . -B build/asan -G Ninja -DCMAKE_MAKE_PROGRAM="$NINJA" "${SAN_FLAGS[@]}" \
+  -DLIESVF_SANITIZE=ON -DLIESVF_TESTS=ON -DLIESVF_APPS=OFF -DLIESVF_PYTHON=OFF >/dev/null
 "$CMAKE" --build build/asan -j "$JOBS"
 stamp "ASan+UBSan ctest"
 # The soak test runs alone afterwards: it bounds the worst single update's wall time, which parallel tests skew.
@@ -73,18 +67,17 @@ fi
 
 # --- 3. libFuzzer: the field-file loader --------------------------------------------------------------------
 if want fuzz; then
-if ! want asan; then
-  stamp "fuzz build (build/asan, clang++-14)"
-  asan_tree OFF
-fi
-"$CMAKE" --build build/asan -j "$JOBS" --target fuzz_safetensors
+stamp "fuzz build (build/fuzz, clang++-14)"
+"$CMAKE" -S . -B build/fuzz -G Ninja -DCMAKE_MAKE_PROGRAM="$NINJA" -DCMAKE_CXX_COMPILER=clang++-14 \
+  -DCMAKE_BUILD_TYPE=RelWithDebInfo -DLIESVF_FUZZ=ON -DLIESVF_TESTS=OFF -DLIESVF_APPS=OFF -DLIESVF_PYTHON=OFF >/dev/null
+"$CMAKE" --build build/fuzz -j "$JOBS" --target fuzz_safetensors
 stamp "fuzz run (${FUZZ_SECONDS} s)"
-WORK=build/asan/fuzz-ci
+WORK=build/fuzz/ci
 rm -rf "$WORK"
 mkdir -p "$WORK/corpus" "$WORK/artifacts"
 cp tests/fuzz/corpus/* "$WORK/corpus/"
 set +e
-build/asan/fuzz_safetensors -max_total_time="$FUZZ_SECONDS" -max_len=4096 -rss_limit_mb=1024 -timeout=10 \
+build/fuzz/fuzz_safetensors -max_total_time="$FUZZ_SECONDS" -max_len=4096 -rss_limit_mb=1024 -timeout=10 \
   -print_final_stats=1 -dict=tests/fuzz/safetensors.dict -artifact_prefix="$WORK/artifacts/" \
   "$WORK/corpus" >"$WORK/fuzz.log" 2>&1
 rc=$?
