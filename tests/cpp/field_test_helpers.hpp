@@ -1,7 +1,8 @@
 #pragma once
 // Test helpers shared by the field tests: group sizes, random goals and poses inside the domain, exact motion along
 // a constant velocity, an Euler field file as editable tensors + metadata, the check that a file is refused, and
-// random bit flips of a file. Definitions in field_test_helpers.cpp (the liesvf_test_support library: compiled once, not per test).
+// random bit flips of a file. Defined in field_test_helpers.cpp (the liesvf_test_support library: compiled once,
+// not in every test file).
 #include <gtest/gtest.h>
 
 #include <Eigen/Core>

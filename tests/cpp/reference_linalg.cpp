@@ -5,7 +5,9 @@
 
 namespace liesvf_test {
 
-Eigen::VectorXd singular_values(const Eigen::MatrixXd& M) { return Eigen::JacobiSVD<Eigen::MatrixXd>(M).singularValues(); }
+Eigen::VectorXd singular_values(const Eigen::MatrixXd& M) {
+  return Eigen::JacobiSVD<Eigen::MatrixXd>(M).singularValues();
+}
 
 double spectral_norm(const Eigen::MatrixXd& M) { return singular_values(M)(0); }
 
