@@ -133,6 +133,44 @@ py::array velocities(const VectorField& f, const py::object& x, const py::object
   return std::move(out);
 }
 
+// VectorField::rollout on a batch of starts [..., *pose_shape]: the result's arrays keep the leading shape.
+py::object rollout(const VectorField& f, const py::object& x0, double dt, long steps, double tol,
+                   bool stop_on_arrival, double max_step, int max_substeps, long keep_every,
+                   const py::object& target, int threads) {
+  const Batch b = as_batch(x0, pose_shape(f), "x0");
+  const Eigen::MatrixXd T = target_or_default(f, target);
+  liesvf::RolloutOptions o;
+  o.dt = dt;
+  o.steps = steps;
+  o.tolerance = tol;
+  o.stop_on_arrival = stop_on_arrival;
+  o.max_step = max_step;
+  o.max_substeps = max_substeps;
+  o.keep_every = keep_every;
+  o.threads = threads;
+  liesvf::RolloutResult r;
+  {
+    py::gil_scoped_release release;
+    r = f.rollout(b.a.data(), static_cast<std::size_t>(b.n), o, T);
+  }
+  const Shape pose = pose_shape(f);
+  auto array = [](const Shape& shape, const auto& v) {
+    using T = typename std::decay_t<decltype(v)>::value_type;
+    py::array_t<T> a(shape);
+    std::copy(v.begin(), v.end(), a.mutable_data());
+    return a;
+  };
+  py::dict out;
+  out["final"] = array(concat(b.lead, pose), r.final_poses);
+  out["arrival_time"] = array(b.lead, r.arrival_time);
+  out["max_speed"] = array(b.lead, r.max_speed);
+  out["non_finite"] = array(b.lead, r.non_finite).attr("astype")("bool");
+  out["steps_taken"] = array(b.lead, r.steps_taken);
+  out["path"] = r.kept ? py::object(array(concat(concat({static_cast<py::ssize_t>(r.kept)}, b.lead), pose), r.path))
+                       : py::object(py::none());
+  return std::move(out);
+}
+
 Eigen::VectorXd tangent(const VectorField& f, const py::object& v, const char* what) {
   const Array a = as_array(v, what);
   if (a.ndim() != 1 || a.shape(0) != f.dim())
@@ -228,6 +266,16 @@ dimensions; velocities follow docs/conventions.md (SE3: [p_dot; omega_world], S2
       .def("evaluate", &velocities, py::arg("x"), py::arg("target") = py::none(), py::arg("threads") = 0,
            "Velocities [..., m] of a batch of poses [..., *pose_shape], on `threads` C++ threads (0: all cores), "
            "without the GIL.")
+      .def("rollout", &rollout, py::arg("x0"), py::arg("dt"), py::arg("steps"), py::kw_only(), py::arg("tol") = 0.0,
+           py::arg("stop_on_arrival") = true, py::arg("max_step") = 0.0, py::arg("max_substeps") = 1000,
+           py::arg("keep_every") = 0, py::arg("target") = py::none(), py::arg("threads") = 0,
+           "Integrate starts x0 [..., *pose_shape] by `steps` explicit steps of `dt` of the group's exact motion "
+           "(cpp/include/liesvf/field/rollout.hpp), in C++ on `threads` threads (0: all cores), without the GIL. "
+           "tol > 0: a start arrives within tol (m and rad) of the target, and stops there with stop_on_arrival. "
+           "max_step > 0: sub-steps of at most max_step each. keep_every = k > 0: the start and every k-th state. "
+           "Returns a dict: final [..., *pose_shape], arrival_time [...] (s; inf: never), max_speed [...], "
+           "non_finite [...] (bool: frozen where the velocity became non-finite), steps_taken [...], path "
+           "[kept, ..., *pose_shape] or None.")
       .def(
           "chart",
           [](const VectorField& f, const py::object& x, const py::object& target) {

@@ -178,7 +178,7 @@ def run_demo(out: str = "out/demo", iterations: int = 1500, seconds: float = 15.
           f"verified)")
     held = default_validation_trajectories(task.demos.num_trajectories)
     trajs = [task.demos.trajectories[i] for i in held]
-    errs, rollouts = reproduce_demonstrations("SE3", {"ours": field.evaluate}, trajs, task.demos.dt,
+    errs, rollouts = reproduce_demonstrations("SE3", {"ours": field}, trajs, task.demos.dt,
                                               prior_kappa=field.kappa, target=task.target)
     print(f"[4/5] the {len(trajs)} held-out demonstrations rolled out from their first poses (task space, "
           f"dt = {task.demos.dt:g} s): learned field {errs['ours']}; straight-line prior {errs['prior']} "

@@ -134,29 +134,53 @@ def field_bounds(field) -> np.ndarray:
 
 def audit(field, starts: int = 10000, seconds: float = 20.0, dt: float = 0.01, tol: float = 1e-3,
           seed: int = 0, x0: Optional[np.ndarray] = None,
-          velocity: Optional[Callable[[np.ndarray], np.ndarray]] = None) -> AuditResult:
+          velocity: Optional[Callable[[np.ndarray], np.ndarray]] = None, threads: int = 0) -> AuditResult:
     """Integrate ``field`` (a liesvf.VectorField) from random starts by explicit steps of exactly ``dt`` (no
-    sub-steps: what a controller at that rate does) and count those that do not end within ``tol`` (metres and
-    radians) of the target. A start whose velocity becomes non-finite is frozen there and counted as a failure."""
+    sub-steps: what a controller at that rate does) for ``seconds``, and count those that do not come within
+    ``tol`` (metres and radians) of the target. A start stops where it first comes within ``tol``; one whose
+    velocity becomes non-finite is frozen there and counted as a failure.
+
+    The field's own C++ rollout (``field.rollout``, on ``threads`` threads, 0: all cores) integrates; with
+    ``velocity`` (a function of the poses ``[B, *shape]``), this module steps it in numpy instead
+    (:func:`integrate_step`, the same steps and the same stop)."""
     group = field.group
     target = np.asarray(field.target)
     x = random_poses(group, starts, target, field_bounds(field), seed) if x0 is None else np.array(x0)
-    velocity = velocity or field.evaluate
     steps = int(round(seconds / dt))
-    bad = np.zeros(len(x), dtype=bool)
-    max_speed = 0.0
-    for _ in range(steps):
-        v = velocity(x)
-        finite = np.isfinite(v).all(-1)
-        bad |= ~finite
-        v = np.where(bad[:, None], 0.0, v)
-        max_speed = max(max_speed, float(np.linalg.norm(v, axis=-1).max(initial=0.0)))
-        x = integrate_step(group, x, v, dt)
+    if velocity is None:
+        r = field.rollout(x, dt, steps, tol=tol, threads=threads)
+        x, bad, max_speed = r["final"], r["non_finite"], float(r["max_speed"].max(initial=0.0))
+    else:
+        x, bad, max_speed = _numpy_audit(group, velocity, x, target, dt, steps, tol)
     pos, rot = distance_to_target(group, x, target)
     ok = (pos < tol) & (rot < tol) & ~bad
     lat = np.linalg.norm(field.latent(x), axis=-1) if hasattr(field, "latent") else np.zeros(len(x))
     return AuditResult(int(len(x)), int((~ok).sum()), float(pos.max()), float(rot.max()),
                        float(lat.max()), steps * dt, dt=float(dt), max_speed=max_speed, non_finite=int(bad.sum()))
+
+
+def _numpy_audit(group, velocity, x, target, dt, steps, tol):
+    """:func:`audit`'s integration for a velocity function: (final poses, non-finite flags, largest speed)."""
+    bad = np.zeros(len(x), dtype=bool)
+    active = np.ones(len(x), dtype=bool)
+    pos, rot = distance_to_target(group, x, target)
+    active &= ~((pos < tol) & (rot < tol))
+    max_speed = 0.0
+    for _ in range(steps):
+        idx = np.flatnonzero(active)
+        if len(idx) == 0:
+            break
+        v = velocity(x[idx])
+        finite = np.isfinite(v).all(-1)
+        bad[idx[~finite]] = True
+        active[idx[~finite]] = False
+        idx, v = idx[finite], v[finite]
+        if len(idx):
+            max_speed = max(max_speed, float(np.linalg.norm(v, axis=-1).max()))
+            x[idx] = integrate_step(group, x[idx], v, dt)
+            pos, rot = distance_to_target(group, x[idx], target)
+            active[idx[(pos < tol) & (rot < tol)]] = False
+    return x, bad, max_speed
 
 
 @dataclass
@@ -219,17 +243,19 @@ def reproduce_demonstrations(group: str, models: Dict[str, VelocityFn], trajecto
                              ) -> Tuple[Dict[str, Reproduction], Dict[str, List[np.ndarray]]]:
     """Mean errors of each model (and, with ``prior_kappa`` and ``target``, of the straight-line prior, as
     ``"prior"``) over the ``trajectories``, each rolled out from its first pose for its own length; and the
-    rollouts (model -> one ``[T, *shape]`` per trajectory)."""
+    rollouts (model -> one ``[T, *shape]`` per trajectory). A model is a velocity function of poses
+    ``[B, *shape]`` (stepped here, :func:`rollout`) or a ``liesvf.VectorField`` (its C++ rollout, towards its
+    stored target)."""
     out: Dict[str, Reproduction] = {}
     paths: Dict[str, List[np.ndarray]] = {}
     for name, fn in models.items():
-        reps = []
-        paths[name] = []
-        for traj in trajectories:
-            r = rollout(group, fn, traj[:1], dt, len(traj) - 1)[:, 0]
-            paths[name].append(r)
-            reps.append(compare(group, traj, r))
-        out[name] = _mean(reps)
+        if hasattr(fn, "rollout"):     # a VectorField: every demonstration in one C++ rollout, to the longest
+            x0 = np.stack([np.asarray(t[0], dtype=np.float64) for t in trajectories])
+            path = fn.rollout(x0, dt, max(len(t) for t in trajectories) - 1, keep_every=1)["path"]
+            paths[name] = [path[:len(t), i] for i, t in enumerate(trajectories)]
+        else:
+            paths[name] = [rollout(group, fn, t[:1], dt, len(t) - 1)[:, 0] for t in trajectories]
+        out[name] = _mean([compare(group, t, r) for t, r in zip(trajectories, paths[name])])
     if prior_kappa is not None:
         reps = []
         paths["prior"] = []

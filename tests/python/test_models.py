@@ -198,15 +198,11 @@ def test_global_stability_from_random_starts(group, tmp_path):
     target = m._target.numpy()
     x = random_poses(group, 1000, target, m.bounds, seed=7)
     x = x[distance_to_target(group, x, target)[1] < math.pi - 1e-3]   # the cut locus has measure zero
-    prev = np.linalg.norm(field.latent(x), axis=-1)
-    dt = 0.02
-    for k in range(900):
-        x = integrate_step(group, x, field.evaluate(x), dt)
-        if k % 50 == 49:
-            cur = np.linalg.norm(field.latent(x), axis=-1)
-            assert np.all((cur < prev) | (prev < 1e-9))
-            prev = cur
-    pos, rot = distance_to_target(group, x, target)
+    r = field.rollout(x, 0.02, 900, keep_every=50)          # its C++ rollout (tests/python/test_rollout.py)
+    latents = [np.linalg.norm(field.latent(p), axis=-1) for p in r["path"]]
+    for prev, cur in zip(latents, latents[1:]):
+        assert np.all((cur < prev) | (prev < 1e-9))
+    pos, rot = distance_to_target(group, r["final"], target)
     assert float(pos.max()) < 1e-3 and float(rot.max()) < 1e-3
 
 

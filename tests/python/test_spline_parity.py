@@ -8,7 +8,7 @@ import pytest
 import torch
 
 import liesvf
-from liesvf.measure import distance_to_target, integrate_step, random_poses
+from liesvf.measure import distance_to_target, random_poses
 from liesvf.groups import GROUPS, TANGENT_DIM
 from liesvf.field.model import StableVectorField
 from test_field_parity import random_pose
@@ -111,12 +111,9 @@ def test_stable_from_random_starts_in_cpp(exported, group):
     target = np.asarray(field.target)
     x = random_poses(group, 1000, target, BOUNDS.get(group, ()), seed=11)
     x = x[distance_to_target(group, x, target)[1] < math.pi - 1e-3]
-    prev = field.potential(x)
-    for k in range(1000):
-        x = integrate_step(group, x, field.evaluate(x), 0.02)
-        if k % 50 == 49:
-            cur = field.potential(x)
-            assert np.all((cur < prev) | (prev < 1e-20))
-            prev = cur
-    pos, rot = distance_to_target(group, x, target)
+    r = field.rollout(x, 0.02, 1000, keep_every=50)        # its C++ rollout (tests/python/test_rollout.py)
+    potentials = [field.potential(p) for p in r["path"]]
+    for prev, cur in zip(potentials, potentials[1:]):
+        assert np.all((cur < prev) | (prev < 1e-20))
+    pos, rot = distance_to_target(group, r["final"], target)
     assert float(pos.max()) < 1e-3 and float(rot.max()) < 1e-3

@@ -44,12 +44,15 @@ def move(group: str, x, v, dt: float) -> np.ndarray:
 
 def rollout(field: VectorField, x0, dt: float, steps: int, target: Optional[np.ndarray] = None) -> np.ndarray:
     """Integrate the field from ``x0 (*, *pose_shape)`` (one start, or a batch evaluated together) with ``steps``
-    explicit steps of length ``dt`` (``move`` per step).
+    explicit steps of length ``dt``: a VectorField by its C++ rollout (``VectorField.rollout``), any other
+    field (a callable ``field(x, target=...)`` with a ``group``) by :func:`move` per step here.
 
     Returns the poses ``[steps + 1, *, *pose_shape]``, ``x0`` first.
     """
     if not (dt > 0) or int(steps) < 0:
         raise ValueError("rollout: dt must be > 0 and steps >= 0")
+    if isinstance(field, VectorField):
+        return field.rollout(np.asarray(x0, dtype=np.float64), dt, int(steps), keep_every=1, target=target)["path"]
     xs = [np.array(x0, dtype=np.float64)]
     for _ in range(int(steps)):
         v = field(xs[-1], target=target)

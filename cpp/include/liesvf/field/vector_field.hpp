@@ -41,6 +41,8 @@
 #include <string_view>
 #include <vector>
 
+#include "liesvf/field/rollout.hpp"
+
 namespace liesvf {
 
 enum class Group { SO2, SO3, SE2, SE3, S2 };
@@ -198,6 +200,15 @@ class VectorField {
   /// thread, fewer for small batches), one Workspace each. Throws DomainError naming the first bad pose.
   void evaluate(const double* poses, std::size_t batch, double* out, int threads = 0) const;
   void evaluate(const double* poses, std::size_t batch, double* out, const PoseRef& target, int threads = 0) const;
+
+  /// Integrates `batch` starts (poses as for evaluate) by explicit steps of the group's motion
+  /// (liesvf/field/rollout.hpp), each start on its own, on up to opt.threads std::threads. Throws ShapeError
+  /// / DomainError for bad options or a bad start (naming the first); a velocity that turns non-finite on the
+  /// way is not an error (the start is frozen and flagged). Allocates the result before integrating; the steps
+  /// allocate nothing.
+  RolloutResult rollout(const double* poses, std::size_t batch, const RolloutOptions& opt) const;
+  RolloutResult rollout(const double* poses, std::size_t batch, const RolloutOptions& opt,
+                        const PoseRef& target) const;
 
   /// Real-time core (used by the SE3 adapter): no throw, no allocation. Validates pose and target (shapes
   /// included) and writes the velocity into out; returns false if either is invalid or the result is not finite.

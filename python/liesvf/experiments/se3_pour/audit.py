@@ -6,15 +6,22 @@ from typing import Optional
 import numpy as np
 
 
-def held_out_reproduction(fn, task, kappa: Optional[float] = None) -> dict:
+def held_out_reproduction(model, task, kappa: Optional[float] = None) -> dict:
     """The held-out demonstrations rolled out from their first poses (task space, the demos' dt): the model's
-    errors and, with ``kappa``, the straight-line prior's (``liesvf.measure``)."""
+    errors and, with ``kappa``, the straight-line prior's (``liesvf.measure``). ``model``: an exported
+    ``VectorField`` whose stored target is the task's (its C++ rollout), or a twist function ``fn(X, H)``."""
+    from ...field import VectorField
     from ...measure import reproduce_demonstrations
     from ...train import default_validation_trajectories
 
     trajs = [task.demos.trajectories[i] for i in default_validation_trajectories(task.demos.num_trajectories)]
-    def velocity(X):
-        return fn(X, np.broadcast_to(task.target, X.shape).copy())
+    if isinstance(model, VectorField):
+        if not np.array_equal(model.target, task.target):
+            raise ValueError("held_out_reproduction: the field's target is not the task's")
+        velocity = model
+    else:
+        def velocity(X):
+            return model(X, np.broadcast_to(task.target, X.shape).copy())
 
     errs, _ = reproduce_demonstrations("SE3", {"model": velocity}, trajs, task.demos.dt,
                                        prior_kappa=kappa, target=task.target)

@@ -36,7 +36,7 @@ def run_job(model: str, seed: int, train_steps: int, n_random: int, seconds: flo
         if audit_starts:
             info.update(stability_audit(field, audit_starts, rate, seed))
         fn = vector_field_twist_fn(field)
-        info.update(reproduction=held_out_reproduction(fn, task, kappa=field.kappa))
+        info.update(reproduction=held_out_reproduction(field, task, kappa=field.kappa))
         from ...control import simulate
 
         t0 = time.perf_counter()
