@@ -11,7 +11,8 @@ import torch
 from liesvf.experiments.s2_lasa import run
 from liesvf.experiments.s2_lasa.data import (DEFAULT_SHAPES, EXCLUDED, MULTI_MODELS, QUICK_SHAPES, TARGET, THETA_MAX,
                                              available_shapes, demonstrations, load_planar, sphere_demos)
-from liesvf.experiments.s2_lasa.evaluation import chart, curve_area, geodesic, random_starts, s2_step
+from liesvf.experiments.s2_lasa.evaluation import (chart, curve_area, exported, geodesic, random_starts, reproduce,
+                                                   s2_step, stability_audit)
 from liesvf.experiments.s2_lasa.job import run_job
 from liesvf.experiments.s2_lasa.merge import merge
 from liesvf.experiments.s2_lasa.models import MODELS, MODEL_LABELS, make_model
@@ -141,6 +142,29 @@ def test_quick_run_through_the_cli(tmp_path, float64_default):
     field = VectorField.load(os.path.join(out, "models", "BendedLine-ours-s0.safetensors"))
     res = audit(field, starts=100, seconds=40.0, dt=doc["settings"]["audit_dt"], tol=doc["settings"]["tol"], seed=3)
     assert res.failures == 0, res.summary()
+
+
+def test_our_fields_integrate_in_cpp_as_in_torch(float64_default):
+    """The experiment integrates ours by its exported C++ field (VectorField.rollout with the same sub-steps): the
+    same arrival times, final distances, kept paths and reproductions as the torch integration, to rounding."""
+    torch.manual_seed(0)
+    m = make_model("ours", QUICK, 5).eval()
+    with torch.no_grad():                       # a bent field: the flow's parameters away from their init
+        for p in m.parameters():
+            p.add_(0.3 * torch.randn_like(p))
+    field = exported(m)
+    assert exported(make_model("affine", QUICK, 5)) is None
+    x0 = random_starts(60, 7)
+    t_torch = stability_audit(m, x0, 0.05, 6.0, 1e-2, paths=(5, 60, 10))
+    t_cpp = stability_audit(field, x0, 0.05, 6.0, 1e-2, paths=(5, 60, 10))
+    np.testing.assert_array_equal(t_cpp[0], t_torch[0])                 # arrival times (inf: not within 6 s)
+    assert 3 < np.isfinite(t_torch[0]).sum() < len(x0)                 # both kinds of start
+    np.testing.assert_allclose(t_cpp[1], t_torch[1], rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(t_cpp[2], t_torch[2], rtol=0, atol=1e-10)
+    trajs, dts, _ = sphere_demos("BendedLine", THETA_MAX)
+    trajs = [t[:200] for t in trajs[:2]]
+    for a, b in zip(reproduce(field, trajs, dts[:2]), reproduce(m, trajs, dts[:2])):
+        np.testing.assert_allclose(a, b, rtol=0, atol=1e-10)
 
 
 def test_bad_arguments_are_value_errors(tmp_path):

@@ -60,11 +60,40 @@ def advance(model, x: torch.Tensor, dt) -> torch.Tensor:
     return x
 
 
+def exported(model):
+    """Our field (a ``StableVectorField``) as its exported C++ ``VectorField``; None for the baselines (torch
+    only). The integration below then runs in C++ (``VectorField.rollout``, the same sub-steps), to rounding the
+    torch one (tests/python/test_exp_s2_lasa.py)."""
+    import os
+    import tempfile
+
+    from ...baselines import CouplingFlowField
+    from ...field import VectorField
+
+    if isinstance(model, CouplingFlowField) or not hasattr(model, "export"):
+        return None
+    with tempfile.TemporaryDirectory() as d:
+        path = os.path.join(d, "field.safetensors")
+        model.export(path)
+        return VectorField.load(path)
+
+
+def _cpp_rollout(field, x0, dt, steps, **kw):
+    """``field.rollout`` with :func:`advance`'s sub-steps, on one thread (the experiment runs jobs in parallel)."""
+    return field.rollout(np.asarray(x0, dtype=np.float64), float(dt), int(steps), max_step=MAX_STEP,
+                         max_substeps=MAX_SUBSTEPS, threads=1, **kw)
+
+
 def rollout(model, x0: np.ndarray, dt, steps: int, keep_every: int = 0):
     """Integrate from ``x0 [B, 3]`` for ``steps`` steps of ``dt`` (a scalar or one per row ``[B]``) with
     :func:`advance`: (final ``[B, 3]``, path ``[S, B, 3]`` or None). ``keep_every = k > 0`` keeps every k-th state
-    (and the start).
+    (and the start). ``model``: a torch model, or a ``VectorField`` (:func:`exported`), integrated in C++.
     """
+    if hasattr(model, "rollout"):
+        dts = np.broadcast_to(np.asarray(dt, dtype=np.float64), (len(x0),))
+        runs = [_cpp_rollout(model, x0[i], dts[i], steps, keep_every=keep_every) for i in range(len(x0))]
+        final = np.stack([r["final"] for r in runs])
+        return final, (np.stack([r["path"] for r in runs], 1) if keep_every else None)
     x = torch.as_tensor(np.asarray(x0, dtype=np.float64), dtype=model.dtype)
     dt = np.asarray(dt, dtype=np.float64)
     dt = float(dt) if dt.ndim == 0 else torch.as_tensor(dt, dtype=model.dtype)[:, None]
@@ -85,8 +114,17 @@ def stability_audit(model, x0: np.ndarray, dt: float, horizon: float, tol: float
     A start that reached the target is no longer integrated (the metric is "reaches within the horizon").
     ``paths = (n, steps, every)``, ``steps <= horizon / dt``, keeps the first ``n`` starts' paths ``[S, n, 3]``:
     the start and every ``every``-th state of the first ``steps`` steps (a start that arrived stays where it
-    arrived): the figures' rollouts, without integrating them a second time.
+    arrived): the figures' rollouts, without integrating them a second time. ``model``: a torch model, or a
+    ``VectorField`` (:func:`exported`), integrated in C++ (the kept paths by a second rollout of their starts).
     """
+    if hasattr(model, "rollout"):
+        steps = int(round(horizon / dt))
+        r = _cpp_rollout(model, x0, dt, steps, tol=tol)
+        kept = None
+        if paths:
+            n_kept, kept_steps, every = paths
+            kept = _cpp_rollout(model, x0[:n_kept], dt, kept_steps, tol=tol, keep_every=every)["path"]
+        return r["arrival_time"], geodesic(r["final"], np.asarray(target, dtype=np.float64)), kept
     x = torch.as_tensor(np.asarray(x0, dtype=np.float64), dtype=model.dtype).clone()
     t = np.asarray(target, dtype=np.float64)
     reach = np.full(len(x), np.inf)

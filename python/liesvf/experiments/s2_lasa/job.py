@@ -12,7 +12,7 @@ import torch
 
 from .. import common
 from .data import TARGET, demonstrations, sphere_demos
-from .evaluation import chart, curve_area, geodesic, random_starts, reproduce, stability_audit
+from .evaluation import chart, curve_area, exported, geodesic, random_starts, reproduce, stability_audit
 from .models import init_dtype, make_model
 
 
@@ -38,15 +38,16 @@ def _run_job(shape, model, seed, settings, out, plot):
     res = fit(m, demos, steps=settings["iterations"], batch_size=settings["batch_size"], lr=lr,
               val_trajectories=[], seed=seed, progress=False)
     m.eval()
+    integrated = exported(m) or m      # ours: its exported C++ field; the baselines: torch
 
-    repro = reproduce(m, trajs, dts)
+    repro = reproduce(integrated, trajs, dts)
     sq = [geodesic(r, t) ** 2 for r, t in zip(repro, trajs)]
     mse = float(np.mean([s.mean() for s in sq]))
     area = float(np.mean([curve_area(chart(t), chart(r)) for r, t in zip(repro, trajs)]))
     repro_final = float(np.mean([geodesic(r[-1], np.asarray(TARGET)) for r in repro]))
 
     x0 = random_starts(settings["starts"], seed)
-    reach, dist, paths = stability_audit(m, x0, settings["audit_dt"], settings["horizon"], settings["tol"],
+    reach, dist, paths = stability_audit(integrated, x0, settings["audit_dt"], settings["horizon"], settings["tol"],
                                          paths=_plot_rollouts(settings) if plot else None)
     failed = ~np.isfinite(reach)
     stuck = failed & (dist > math.pi - 0.1)
