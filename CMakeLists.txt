@@ -159,6 +159,9 @@ if(LIESVF_FUZZ)
   endif()
   # The whole field layer (the loader and everything it calls); it needs neither KDL nor urdfdom.
   file(GLOB_RECURSE LIESVF_FIELD_SOURCES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/cpp/src/field/*.cpp)
+  # weight_file.cpp (Eigen's eigensolver) compiles longest: listed first so that it does not compile alone at the end.
+  list(REMOVE_ITEM LIESVF_FIELD_SOURCES ${PROJECT_SOURCE_DIR}/cpp/src/field/weight_file.cpp)
+  list(PREPEND LIESVF_FIELD_SOURCES ${PROJECT_SOURCE_DIR}/cpp/src/field/weight_file.cpp)
   add_executable(fuzz_safetensors ${PROJECT_SOURCE_DIR}/tests/fuzz/fuzz_safetensors.cpp ${LIESVF_FIELD_SOURCES})
   target_include_directories(fuzz_safetensors PRIVATE ${PROJECT_SOURCE_DIR}/cpp/include)
   target_link_libraries(fuzz_safetensors PRIVATE Eigen3::Eigen nlohmann_json::nlohmann_json Threads::Threads)
