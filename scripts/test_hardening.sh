@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Reliability checks run by CI after scripts/test.sh's own tests (docs/reliability.md):
-#   1. ASan + UBSan build (build/asan) of the whole gtest suite, run with ctest: any finding fails.
-#   2. ThreadSanitizer build (build/tsan) of the concurrency tests, tests/cpp/test_concurrency.cpp (controller
+#   1. ASan + UBSan build (build/asan, clang++-14) of the whole gtest suite, run with ctest: any finding fails.
+#   2. ThreadSanitizer build (build/tsan, clang++-14) of the concurrency tests, tests/cpp/test_concurrency.cpp (controller
 #      set_target/update hand-over, RealtimeBuffer, the multi-threaded batch evaluation of an Euler and of a spline
 #      field): any data race fails.
 #   3. libFuzzer run of the field-file loader (build/fuzz, clang++-14) for LIESVF_FUZZ_SECONDS (default 60) on a
@@ -24,14 +24,16 @@ ROOT=$(pwd)
 CMAKE="$ROOT/.venv/bin/cmake"
 CTEST="$ROOT/.venv/bin/ctest"
 NINJA="$ROOT/.venv/bin/ninja"
-# Sanitizer builds: RelWithDebInfo tuned to -O1 -g1 (line tables only): half the compile time of -O2 -g (test_lie.cpp
-# under ASan: 100 s instead of 212 s), and still file:line in every report.
-SAN_FLAGS=(-DCMAKE_BUILD_TYPE=RelWithDebInfo "-DCMAKE_CXX_FLAGS_RELWITHDEBINFO=-O1 -g1 -DNDEBUG")
+# Sanitizer builds: clang++-14, which compiles these sources faster than gcc (2 cores: the TSan tree 92 s, gcc 116 s;
+# the ASan tree 309 s, gcc 463 s before the Lie suite was split), RelWithDebInfo tuned to -O1 -g1 (line tables only): half the compile
+# time of -O2 -g, and still file:line in every report.
+SAN_FLAGS=(-DCMAKE_CXX_COMPILER=clang++-14 -DCMAKE_BUILD_TYPE=RelWithDebInfo
+           "-DCMAKE_CXX_FLAGS_RELWITHDEBINFO=-O1 -g1 -DNDEBUG")
 T0=$(date +%s)
 stamp() { echo "[hardening] $1 ($(( $(date +%s) - T0 )) s)"; }
 
 # clang + its sanitizer/fuzzer runtimes (Debian 12: clang-14, libclang-rt-14-dev); setup.sh installs them too.
-if want fuzz && { ! command -v clang++-14 >/dev/null 2>&1 || ! dpkg -s libclang-rt-14-dev >/dev/null 2>&1; }; then
+if { ! command -v clang++-14 >/dev/null 2>&1 || ! dpkg -s libclang-rt-14-dev >/dev/null 2>&1; }; then
   echo "[hardening] apt-get install clang-14 libclang-rt-14-dev"
   SUDO=""; [ "$(id -u)" -ne 0 ] && SUDO="sudo"
   $SUDO apt-get update -qq

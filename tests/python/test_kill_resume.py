@@ -113,9 +113,11 @@ def test_sigkill_at_random_moments_then_resume_is_exact(tmp_path):
 
 def test_damaged_newest_checkpoint_falls_back_to_previous(tmp_path):
     d = str(tmp_path)
-    proc = start_child(d, 30)
-    proc.join(timeout=600)
-    assert proc.exitcode == 0
+    saved = sys.argv
+    try:
+        _train(d, 30)        # in this process: nothing is killed here, and the forkserver costs a torch import
+    finally:
+        sys.argv = saved
     newest = os.path.join(d, CHECKPOINT_NAME)
     with open(newest, "r+b") as f:
         f.truncate(os.path.getsize(newest) // 3)
