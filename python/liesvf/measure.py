@@ -117,8 +117,8 @@ class AuditResult:
 
     def summary(self) -> str:
         return (f"{self.starts - self.failures}/{self.starts} random starts reached the target "
-                f"({self.failures} failed, {self.non_finite} non-finite) after {self.seconds_simulated:g} s at a "
-                f"fixed step dt = {self.dt:g} s; worst final error {self.worst_position_error:.2e} m, "
+                f"({self.failures} failed, {self.non_finite} non-finite) within {self.seconds_simulated:g} s at a "
+                f"fixed step dt = {self.dt:g} s; worst error where they stopped {self.worst_position_error:.2e} m, "
                 f"{self.worst_rotation_error:.2e} rad; worst |latent| {self.worst_latent:.2e}; largest speed "
                 f"{self.max_speed:.3g}")
 
