@@ -28,6 +28,7 @@ find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 find_package(orocos_kdl REQUIRED)           # no imported target: library name orocos-kdl
 find_package(urdfdom REQUIRED)              # must not be given a version
 find_package(nlohmann_json 3 REQUIRED)
+find_package(yaml-cpp REQUIRED)             # Debian's libyaml-cpp-dev (0.7: target yaml-cpp; 0.8: yaml-cpp::yaml-cpp)
 find_package(Threads REQUIRED)
 
 add_compile_options(-Wall -Wextra)
@@ -45,12 +46,13 @@ endif()
 
 # --- the library -------------------------------------------------------------------------------
 # cpp/src/field (the learned fields: chart, flows, loader, evaluator, SIMD kernels, task-space adapters),
-# cpp/src/control (robot, controller, rate loop, simulator), cpp/src/version.cpp; the Lie groups are header-only.
+# cpp/src/scene (obstacles, signed distances, YAML / URDF scenes), cpp/src/control (robot, controller, rate loop,
+# simulator), cpp/src/io (file reading, URDF parsing), cpp/src/version.cpp; the Lie groups are header-only.
 file(GLOB_RECURSE LIESVF_SOURCES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/cpp/src/*.cpp)
 add_library(liesvf ${LIESVF_SOURCES})
 add_library(liesvf::liesvf ALIAS liesvf)
 find_library(OROCOS_KDL_LIBRARY NAMES orocos-kdl REQUIRED)
-# TinyXML (urdfdom's own XML parser, a dependency of liburdfdom-dev): robot.cpp pre-checks URDF text with it.
+# TinyXML (urdfdom's own XML parser, a dependency of liburdfdom-dev): io/urdf_parse.cpp pre-checks URDF text with it.
 find_library(TINYXML_LIBRARY NAMES tinyxml REQUIRED)
 target_include_directories(liesvf PUBLIC
   $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/cpp/include>
@@ -60,6 +62,12 @@ target_link_libraries(liesvf PUBLIC Eigen3::Eigen ${OROCOS_KDL_LIBRARY} ${urdfdo
                              PRIVATE nlohmann_json::nlohmann_json ${TINYXML_LIBRARY})
 target_compile_definitions(liesvf PUBLIC LIESVF_VERSION="${PROJECT_VERSION}")
 set_target_properties(liesvf PROPERTIES EXPORT_NAME liesvf)
+# yaml-cpp reads scene files (cpp/src/scene/yaml_loader.cpp); no public header includes it.
+if(TARGET yaml-cpp::yaml-cpp)
+  target_link_libraries(liesvf PRIVATE yaml-cpp::yaml-cpp)
+else()
+  target_link_libraries(liesvf PRIVATE yaml-cpp)
+endif()
 
 # --- Python module -----------------------------------------------------------------------------
 if(LIESVF_PYTHON)

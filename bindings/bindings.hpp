@@ -12,6 +12,7 @@ using TaskSpaceFieldClass = pybind11::class_<liesvf::TaskSpaceField, std::shared
 /// constructor, bind_controller its subclasses.
 TaskSpaceFieldClass bind_task_space_field(pybind11::module_& m);
 void bind_lie(pybind11::module_& m);
+void bind_scene(pybind11::module_& m);
 void bind_field(pybind11::module_& m);
 void bind_robot(pybind11::module_& m);
 void bind_controller(pybind11::module_& m);

@@ -8,7 +8,7 @@
 namespace py = pybind11;
 
 PYBIND11_MODULE(_core, m) {
-  m.doc() = "liesvf C++ core (Lie groups, stable vector fields, robot, controller)";
+  m.doc() = "liesvf C++ core (Lie groups, scenes, stable vector fields, robot, controller)";
   m.attr("__version__") = LIESVF_VERSION;
 
   static py::exception<liesvf::Error> error(m, "Error", PyExc_Exception);
@@ -36,6 +36,7 @@ PYBIND11_MODULE(_core, m) {
   });
 
   liesvf_py::bind_lie(m);
+  liesvf_py::bind_scene(m);
   liesvf_py::bind_field(m);
   liesvf_py::bind_robot(m);
   liesvf_py::bind_controller(m);

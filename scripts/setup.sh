@@ -6,7 +6,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 
 APT_PACKAGES=(build-essential cmake libeigen3-dev liborocos-kdl-dev liburdfdom-dev liburdfdom-headers-dev
-              libgtest-dev libgmock-dev nlohmann-json3-dev libbenchmark-dev python3-venv python3-dev
+              libgtest-dev libgmock-dev nlohmann-json3-dev libyaml-cpp-dev libbenchmark-dev python3-venv python3-dev
               clang-14 libclang-rt-14-dev)  # clang-14 + its runtimes: the libFuzzer build (scripts/test_hardening.sh)
 missing=()
 for p in "${APT_PACKAGES[@]}"; do

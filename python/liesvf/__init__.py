@@ -6,6 +6,7 @@ from . import _core
 from ._core import DomainError, Error, FormatError, IoError, ModelError, ShapeError
 from . import lie
 from .lie import S2, SE2, SE3, SO2, SO3
+from .scene import Scene
 from .field import SE2FieldAdapter, SE3FieldAdapter, TaskSpaceField, VectorField, make_task_field
 from .field.task_space import LogLinearField
 from . import control
@@ -17,5 +18,6 @@ __version__ = _core.__version__
 __all__ = ["Error", "IoError", "FormatError", "ShapeError", "DomainError", "ModelError", "__version__"]
 __all__ += ["Robot", "JointLimits"]
 __all__ += ["lie", "SO2", "SO3", "SE2", "SE3", "S2"]
+__all__ += ["Scene"]
 __all__ += ["VelocityController", "ControllerParams", "Fault", "LogLinearField", "TaskSpaceField", "control"]
 __all__ += ["VectorField", "SE2FieldAdapter", "SE3FieldAdapter", "make_task_field"]

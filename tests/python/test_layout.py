@@ -1,5 +1,5 @@
 """The Python package's layout: one import path per name (the old, forwarding paths are gone), no deprecated names,
-and layers that never import upward (core <- lie <- field <- control <- tools, as docs/architecture.md states) or
+and layers that never import upward (core <- lie <- scene <- field <- control <- tools, as docs/architecture.md states) or
 in a circle, for every module and every import in it (at module level or inside a function)."""
 import ast
 import importlib
@@ -25,7 +25,7 @@ GONE_MODULES = ["liesvf.models", "liesvf.spline", "liesvf.speed_factor", "liesvf
 GONE_HEADERS = ["vector_field.hpp", "controller.hpp", "robot.hpp", "sim.hpp", "rate_loop.hpp", "realtime_buffer.hpp",
                 "safetensors.hpp", "task_field.hpp", "analytic_field.hpp"]
 #: The layers, lowest first: a module may import its own layer and the ones before it only.
-LAYERS = {"core": 0, "lie": 1, "field": 2, "control": 3, "tools": 4}
+LAYERS = {"core": 0, "lie": 1, "scene": 2, "field": 3, "control": 4, "tools": 5}
 CORE = ("liesvf._core", "liesvf.groups", "liesvf.extras")
 
 
@@ -34,7 +34,7 @@ def layer_of(module: str) -> str:
     if module in CORE:
         return "core"
     parts = module.split(".")
-    if len(parts) > 1 and parts[1] in ("lie", "field", "control"):
+    if len(parts) > 1 and parts[1] in ("lie", "scene", "field", "control"):
         return parts[1]
     return "tools"
 
@@ -184,7 +184,8 @@ def _layer_modules(layer):
     return sorted(m for m in GRAPH if layer_of(m) == layer and m != "liesvf._core")
 
 
-@pytest.mark.parametrize("layer, forbidden", [("lie", ["liesvf.field", "liesvf.control"]),
+@pytest.mark.parametrize("layer, forbidden", [("lie", ["liesvf.scene", "liesvf.field", "liesvf.control"]),
+                                              ("scene", ["liesvf.field", "liesvf.control"]),
                                               ("field", ["liesvf.control"])])
 def test_importing_a_layer_loads_no_later_layer(layer, forbidden):
     """At run time too: importing every module of the layer (the bare package, so liesvf/__init__ does not pull
@@ -204,11 +205,13 @@ def test_import_liesvf_stays_light():
 def test_packages_export_what_their_docstrings_name():
     import liesvf.control
     import liesvf.field
+    import liesvf.scene
 
+    assert liesvf.scene.__all__ == ["Scene"]
     assert liesvf.field.__all__ == ["VectorField", "TaskSpaceField", "SE3FieldAdapter", "SE2FieldAdapter",
                                     "make_task_field", "move", "rollout"]
     assert liesvf.control.__all__ == ["simulate"]
-    for pkg in (liesvf.field, liesvf.control):
+    for pkg in (liesvf.scene, liesvf.field, liesvf.control):
         for name in pkg.__all__:
             assert name in pkg.__doc__, f"{pkg.__name__}.{name} is not named in its docstring"
 
