@@ -102,6 +102,16 @@ void check_options(const RolloutOptions& o) {
   if (o.keep_every < 0) throw DomainError("rollout: keep_every must be >= 0");
 }
 
+// A pose row-major in a caller's buffer <-> the column-major pose the kernels take.
+void load(const FieldModel& m, const double* p, Pose& x) noexcept {
+  for (int i = 0; i < m.rows; ++i)
+    for (int j = 0; j < m.cols; ++j) x(i, j) = p[i * m.cols + j];
+}
+void store(const FieldModel& m, const Pose& x, double* out) noexcept {
+  for (int i = 0; i < m.rows; ++i)
+    for (int j = 0; j < m.cols; ++j) out[i * m.cols + j] = x(i, j);
+}
+
 struct Job {
   const VectorField& field;
   const FieldModel& m;
@@ -121,15 +131,9 @@ void integrate(const Job& job, std::size_t begin, std::size_t end) {
   VectorField::Workspace ws(job.field);
   Pose x(m.rows, m.cols);
   Vector v;
-  auto store = [&](double* out) {
-    for (int i = 0; i < m.rows; ++i)
-      for (int j = 0; j < m.cols; ++j) out[i * m.cols + j] = x(i, j);
-  };
   const double eps = 1e-12 * o.dt;
   for (std::size_t s = begin; s < end; ++s) {
-    const double* p = job.poses + s * per;
-    for (int i = 0; i < m.rows; ++i)
-      for (int j = 0; j < m.cols; ++j) x(i, j) = p[i * m.cols + j];
+    load(m, job.poses + s * per, x);
     double speed = 0, arrival = std::numeric_limits<double>::infinity();
     bool bad = false, done = false;
     if (o.tolerance > 0 && arrived(m, job.target, x, o.tolerance)) {
@@ -137,7 +141,7 @@ void integrate(const Job& job, std::size_t begin, std::size_t end) {
       done = o.stop_on_arrival;
     }
     std::size_t kept = 0;
-    if (o.keep_every > 0) store(r.path.data() + (kept++ * batch + s) * per);
+    if (o.keep_every > 0) store(m, x, r.path.data() + (kept++ * batch + s) * per);
     long k = 0;
     for (; k < o.steps && !done; ++k) {
       double remaining = o.dt;
@@ -162,11 +166,11 @@ void integrate(const Job& job, std::size_t begin, std::size_t end) {
         arrival = o.dt * static_cast<double>(k + 1);
         done = o.stop_on_arrival;
       }
-      if (o.keep_every > 0 && (k + 1) % o.keep_every == 0) store(r.path.data() + (kept++ * batch + s) * per);
+      if (o.keep_every > 0 && (k + 1) % o.keep_every == 0) store(m, x, r.path.data() + (kept++ * batch + s) * per);
     }
     r.steps_taken[s] = k;
-    for (; kept < r.kept; ++kept) store(r.path.data() + (kept * batch + s) * per);  // stays where it stopped
-    store(r.final_poses.data() + s * per);
+    for (; kept < r.kept; ++kept) store(m, x, r.path.data() + (kept * batch + s) * per);  // stays where it stopped
+    store(m, x, r.final_poses.data() + s * per);
     r.arrival_time[s] = arrival;
     r.max_speed[s] = speed;
     r.non_finite[s] = bad ? 1 : 0;
@@ -181,8 +185,7 @@ RolloutResult rollout_impl(const VectorField& field, const FieldModel& m, const 
   const std::size_t per = static_cast<std::size_t>(m.rows) * m.cols;
   Pose x(m.rows, m.cols);
   for (std::size_t i = 0; i < batch; ++i) {  // every start valid before anything runs
-    for (int r = 0; r < m.rows; ++r)
-      for (int c = 0; c < m.cols; ++c) x(r, c) = poses[i * per + r * m.cols + c];
+    load(m, poses + i * per, x);
     detail::throw_if_bad(m, detail::check_pose(m, x), "rollout: start " + std::to_string(i));
   }
   RolloutResult res;
