@@ -62,6 +62,12 @@ target_link_libraries(liesvf PUBLIC Eigen3::Eigen ${OROCOS_KDL_LIBRARY} ${urdfdo
                              PRIVATE nlohmann_json::nlohmann_json ${TINYXML_LIBRARY})
 target_compile_definitions(liesvf PUBLIC LIESVF_VERSION="${PROJECT_VERSION}")
 set_target_properties(liesvf PROPERTIES EXPORT_NAME liesvf)
+# One precompiled header for the library's sources (and the fuzz target's copy of them): Eigen and the public
+# headers were parsed again by each of ~26 sources, in each of the four build trees.
+set(LIESVF_LIBRARY_PCH <Eigen/Core> <Eigen/Geometry> <algorithm> <cmath> <limits> <sstream> <string> <vector>
+    "${PROJECT_SOURCE_DIR}/cpp/include/liesvf/errors.hpp" "${PROJECT_SOURCE_DIR}/cpp/include/liesvf/lie/lie.hpp"
+    "${PROJECT_SOURCE_DIR}/cpp/include/liesvf/field/vector_field.hpp")
+target_precompile_headers(liesvf PRIVATE ${LIESVF_LIBRARY_PCH})
 # yaml-cpp reads scene files (cpp/src/scene/yaml_loader.cpp); no public header includes it.
 if(TARGET yaml-cpp::yaml-cpp)
   target_link_libraries(liesvf PRIVATE yaml-cpp::yaml-cpp)
@@ -173,9 +179,10 @@ if(LIESVF_FUZZ)
   add_executable(fuzz_safetensors ${PROJECT_SOURCE_DIR}/tests/fuzz/fuzz_safetensors.cpp ${LIESVF_FIELD_SOURCES})
   target_include_directories(fuzz_safetensors PRIVATE ${PROJECT_SOURCE_DIR}/cpp/include)
   target_link_libraries(fuzz_safetensors PRIVATE Eigen3::Eigen nlohmann_json::nlohmann_json Threads::Threads)
-  target_compile_options(fuzz_safetensors PRIVATE -g -fno-omit-frame-pointer
+  target_compile_options(fuzz_safetensors PRIVATE -fno-omit-frame-pointer
                          -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=undefined)
   target_link_options(fuzz_safetensors PRIVATE -fsanitize=fuzzer,address,undefined)
+  target_precompile_headers(fuzz_safetensors PRIVATE ${LIESVF_LIBRARY_PCH})
   # Smoke run for ctest: new inputs go to the build tree, never into the committed seed corpus.
   enable_testing()
   file(MAKE_DIRECTORY ${CMAKE_BINARY_DIR}/fuzz_corpus)

@@ -4,7 +4,8 @@
 # and scripts/test_hardening.sh (sanitizers and fuzzing). Fails on any failure.
 #   bash scripts/test.sh [--long] [pytest arguments]
 #   --long   also the long runs afterwards (scripts/test_long.sh: the 10^7-step soak, 1.2M-input fuzzing, the
-#            paper's experiments at full settings; hours)
+#            experiments' result tests at quick settings (pytest -m experiment), the paper's experiments at full
+#            settings; hours)
 # One stage at a time: the soaks bound the CPU time of the worst updates, which anything running beside them skews
 # (measured: pytest beside the C++ checks took longer than in turn, and the ASan soak's p99.99 went over budget).
 # Within the pytest stage, one worker per core (pytest-xdist), each with one torch thread (OMP_NUM_THREADS=1: two
@@ -26,8 +27,9 @@ LIESVF_BUILD_DIR=build/cpp LIESVF_BUILD_TESTS=1 bash scripts/setup.sh
 stamp "ctest"
 (cd build/cpp && ../../.venv/bin/ctest --output-on-failure -j "$JOBS")
 stamp "pytest"
+# (-m "not experiment": the experiments' results at quick settings, minutes each, run with --long.)
 OMP_NUM_THREADS=1 .venv/bin/python -m pytest -q tests/python -n "$JOBS" --dist worksteal --durations=25 \
-  "${PYTEST_ARGS[@]}"
+  -m "not experiment" "${PYTEST_ARGS[@]}"
 stamp "installed-package example"
 bash scripts/check_example.sh build/cpp
 stamp "hardening: sanitizers, fuzzing (scripts/test_hardening.sh)"

@@ -70,8 +70,7 @@ fi
 # --- 3. libFuzzer: the field-file loader --------------------------------------------------------------------
 if want fuzz; then
 stamp "fuzz build (build/fuzz, clang++-14)"
-"$CMAKE" -S . -B build/fuzz -G Ninja -DCMAKE_MAKE_PROGRAM="$NINJA" -DCMAKE_CXX_COMPILER=clang++-14 \
-  -DCMAKE_BUILD_TYPE=RelWithDebInfo -DLIESVF_FUZZ=ON -DLIESVF_TESTS=OFF -DLIESVF_APPS=OFF -DLIESVF_PYTHON=OFF >/dev/null
+"$CMAKE" -S . -B build/fuzz -G Ninja -DCMAKE_MAKE_PROGRAM="$NINJA" "${SAN_FLAGS[@]}" -DLIESVF_FUZZ=ON -DLIESVF_TESTS=OFF -DLIESVF_APPS=OFF -DLIESVF_PYTHON=OFF >/dev/null
 "$CMAKE" --build build/fuzz -j "$JOBS" --target fuzz_safetensors
 stamp "fuzz run (${FUZZ_SECONDS} s)"
 WORK=build/fuzz/ci

@@ -3,11 +3,13 @@
 # runs them after everything else, on the trees it built (build/cpp, build/fuzz):
 #   1. the soak: 10^7 controller updates (Release), every one allocation-free and within its bound;
 #   2. 1.2M fuzzer inputs for the field-file loader (ASan + UBSan), on a scratch copy of the checked-in corpus;
-#   3. the paper's three experiments at full settings (liesvf experiment ..., out/long/; hours on 2 cores).
-# LIESVF_LONG (default "soak fuzz experiments") picks the parts.
+#   3. the experiments' result tests at quick settings (pytest -m experiment: what docs/results.md claims of the
+#      quick runs; ~10 min on 2 cores);
+#   4. the paper's three experiments at full settings (liesvf experiment ..., out/long/; hours on 2 cores).
+# LIESVF_LONG (default "soak fuzz quick experiments") picks the parts.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-PARTS=" ${LIESVF_LONG:-soak fuzz experiments} "
+PARTS=" ${LIESVF_LONG:-soak fuzz quick experiments} "
 want() { [[ "$PARTS" == *" $1 "* ]]; }
 T0=$(date +%s)
 stamp() { echo "[long] $1 ($(( $(date +%s) - T0 )) s)"; }
@@ -32,6 +34,11 @@ if want fuzz; then
   if [ -n "$(ls -A "$WORK/artifacts")" ]; then
     echo "[long] FUZZER FOUND INPUTS: $WORK/artifacts"; exit 1
   fi
+fi
+
+if want quick; then
+  stamp "the experiments' result tests at quick settings (pytest -m experiment)"
+  OMP_NUM_THREADS=1 .venv/bin/python -m pytest -q tests/python -n "${JOBS:-$(nproc)}" --dist worksteal -m experiment
 fi
 
 if want experiments; then

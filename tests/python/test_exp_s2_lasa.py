@@ -91,6 +91,7 @@ def float64_default():
 
 
 @pytest.mark.slow
+@pytest.mark.experiment
 def test_quick_run_through_the_cli(tmp_path, float64_default):
     """BendedLine and CShape in quick mode: ours never fails from 1000 uniform starts on either; each coupling
     baseline fails on one of them (measured: affine traps 6.5 % of BendedLine's starts at the antipode, RFF 4.0 %

@@ -174,6 +174,7 @@ def test_run_rejects_bad_arguments(tmp_path):
 
 
 @pytest.mark.slow
+@pytest.mark.experiment
 def test_quick_run(tmp_path):
     """``liesvf experiment se2-peg --quick``: what the measurements support (see docs/results.md)."""
     out = str(tmp_path / "peg")
@@ -215,6 +216,28 @@ def test_quick_run(tmp_path):
 
 
 QUICK_OURS_MIN_SUCCESS = 0.6   # measured 0.77 (23 of 30 starts)
+
+
+TINY = {"train_steps": 10, "n_starts": 3, "seconds": 1.0, "percentages": (100,)}
+
+
+def test_every_model_runs_through_the_pipeline(tmp_path):
+    """Every model of ``liesvf experiment se2-peg`` (trained, exported, closed loops, collision checks, files) at a
+    tiny budget: valid records and outputs for each (the results themselves: test_quick_run, under --long)."""
+    out = str(tmp_path / "peg-tiny")
+    res = se2_peg.run(out, quick=True, settings=TINY)
+    with open(os.path.join(out, "results.json")) as f:
+        saved = json.load(f)
+    assert saved["summary"] == res["summary"] and saved["settings"]["train_steps"] == TINY["train_steps"]
+    for name in ("results.md", "success_vs_data.png", "paths.png"):
+        assert os.path.getsize(os.path.join(out, name)) > 0
+    assert len(res["records"]) == len(models.MODELS) * TINY["n_starts"]
+    assert {r["model"] for r in res["records"]} == set(models.MODELS)
+    for r in res["records"]:
+        assert r["success"] == (r["reached"] and not r["collision"])
+        assert math.isfinite(r["final_position_error"])
+    assert os.path.exists(os.path.join(out, "models", "ours_p100_seed0.safetensors"))
+    assert saved["wrapped_starts"] == np.flatnonzero(diagnostics.wrapped(evaluation.evaluation_starts(3))).tolist()
 
 
 def test_validation_starts_are_disjoint_from_the_evaluation_starts_and_tune_picks_the_best(tmp_path):

@@ -262,6 +262,7 @@ def _check_outputs(out, res, models, n):
 
 
 @pytest.mark.slow
+@pytest.mark.experiment
 def test_quick_run_of_ours(tmp_path):
     """``liesvf experiment se3-pour --quick --models ours``: what the measurements support (docs/results.md)."""
     out = str(tmp_path / "se3-pour")
