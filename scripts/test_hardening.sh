@@ -52,9 +52,9 @@ stamp "ASan+UBSan build (build/asan)"
   -DLIESVF_SANITIZE=ON -DLIESVF_TESTS=ON -DLIESVF_APPS=OFF -DLIESVF_PYTHON=OFF >/dev/null
 "$CMAKE" --build build/asan -j "$JOBS"
 stamp "ASan+UBSan ctest"
-# The soak test runs alone afterwards: it bounds the worst single update's wall time, which parallel tests skew.
-(cd build/asan && "$CTEST" --output-on-failure -j "$JOBS" -L cpp -E '^Soak\.' &&
-  LIESVF_SOAK_STEPS=${LIESVF_SOAK_STEPS:-200000} "$CTEST" --output-on-failure -R '^Soak\.')
+# The soak runs among the others: under a sanitizer it checks memory, faults and convergence over its steps, and
+# reports the update's CPU time without bounding it (tests/cpp/control/test_soak.cpp; the Release ctest bounds it).
+(cd build/asan && LIESVF_SOAK_STEPS=${LIESVF_SOAK_STEPS:-200000} "$CTEST" --output-on-failure -j "$JOBS" -L cpp)
 fi
 
 # --- 2. ThreadSanitizer: the concurrent tests only -------------------------------------------------------------
