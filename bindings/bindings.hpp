@@ -14,6 +14,7 @@ TaskSpaceFieldClass bind_task_space_field(pybind11::module_& m);
 void bind_lie(pybind11::module_& m);
 void bind_scene(pybind11::module_& m);
 void bind_field(pybind11::module_& m);
+void bind_modulated_field(pybind11::module_& m);
 void bind_robot(pybind11::module_& m);
 void bind_controller(pybind11::module_& m);
 }  // namespace liesvf_py

@@ -38,6 +38,7 @@ PYBIND11_MODULE(_core, m) {
   liesvf_py::bind_lie(m);
   liesvf_py::bind_scene(m);
   liesvf_py::bind_field(m);
+  liesvf_py::bind_modulated_field(m);
   liesvf_py::bind_robot(m);
   liesvf_py::bind_controller(m);
 }

@@ -7,7 +7,7 @@ from ._core import DomainError, Error, FormatError, IoError, ModelError, ShapeEr
 from . import lie
 from .lie import S2, SE2, SE3, SO2, SO3
 from .scene import Scene
-from .field import SE2FieldAdapter, SE3FieldAdapter, TaskSpaceField, VectorField, make_task_field
+from .field import ModulatedField, SE2FieldAdapter, SE3FieldAdapter, TaskSpaceField, VectorField, make_task_field
 from .field.task_space import LogLinearField
 from . import control
 from .control.robot import JointLimits, Robot
@@ -20,4 +20,4 @@ __all__ += ["Robot", "JointLimits"]
 __all__ += ["lie", "SO2", "SO3", "SE2", "SE3", "S2"]
 __all__ += ["Scene"]
 __all__ += ["VelocityController", "ControllerParams", "Fault", "LogLinearField", "TaskSpaceField", "control"]
-__all__ += ["VectorField", "SE2FieldAdapter", "SE3FieldAdapter", "make_task_field"]
+__all__ += ["VectorField", "ModulatedField", "SE2FieldAdapter", "SE3FieldAdapter", "make_task_field"]

@@ -42,6 +42,16 @@ def _positive_float(text: str) -> float:
     return v
 
 
+def _nonnegative_float(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not (v >= 0 and np.isfinite(v)):
+        raise argparse.ArgumentTypeError(f"expected a number >= 0, got {text!r}")
+    return v
+
+
 def _names(*counts: int):
     """argparse type: comma-separated names, as many as one of ``counts``."""
     def parse(text: str):
@@ -158,6 +168,12 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--dt", type=_positive_float, default=0.01)
     c.add_argument("--tol", type=_positive_float, default=1e-3)
     c.add_argument("--seed", type=int, default=0)
+    c.add_argument("--scene", help="a scene YAML (liesvf.Scene): also audit the field composed with avoiding it "
+                                   "(liesvf.ModulatedField: collisions, arrivals, saddles, slowdown)")
+    c.add_argument("--tool-radius", type=_nonnegative_float, default=0.0,
+                   help="with --scene: the tool point's radius (m), kept free besides the scene's margin")
+    c.add_argument("--influence", type=_positive_float, default=0.1,
+                   help="with --scene: clearance (m) beyond which the learned field is unchanged")
 
     r = sub.add_parser("run", help="the C++ controller in simulation on a URDF arm")
     r.add_argument("--urdf", required=True)
@@ -253,6 +269,13 @@ def cmd_check(args) -> int:
     from .field import VectorField
 
     field = VectorField.load(args.model)
+    modulated = None
+    if args.scene is not None:   # a bad scene or target fails before the audits run
+        from .field import ModulatedField
+        from .scene import Scene
+
+        scene = Scene.load(args.scene)
+        modulated = ModulatedField(field, scene, tool_radius=args.tool_radius, influence=args.influence)
     extent = float(np.linalg.norm(field.chart_scale))
     # a speed factor slows the latent decay to at most s_min kappa (and the cruise to s_min v)
     s_min = field.speed_range[0] if field.speed_range is not None else 1.0
@@ -264,7 +287,15 @@ def cmd_check(args) -> int:
           f"[{c['slope_min']:.3g}, {c['slope_max']:.3g}], singular values in [{c['sigma_min']:.3g}, "
           f"{c['sigma_max']:.3g}]")
     print(res.summary())
-    return 0 if res.failures == 0 else 1
+    if modulated is None:
+        return 0 if res.failures == 0 else 1
+    from .measure import avoidance_audit
+
+    av = avoidance_audit(modulated, starts=args.starts, seconds=seconds, dt=args.dt, tol=args.tol, seed=args.seed)
+    print(f"with {args.scene} ({len(modulated.scene)} obstacles, margin {modulated.scene.margin:g} m, tool radius "
+          f"{args.tool_radius:g} m, influence {args.influence:g} m; target clearance "
+          f"{modulated.target_clearance:.3g} m): {av.summary()}")
+    return 0 if res.failures == 0 and av.collisions == 0 else 1
 
 
 def cmd_run(args) -> int:

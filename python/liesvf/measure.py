@@ -3,7 +3,8 @@
 **Audit.** Stability audit of a field: integrate it on the group from random starts and measure who reaches the target.
 
 Convergence is judged by the distance to the target *on the group* (not by the field's own latent, which a
-broken flow could send to zero away from the target).
+broken flow could send to zero away from the target). :func:`avoidance_audit` does the same for a field composed
+with obstacle avoidance (``liesvf.ModulatedField``): collisions, arrivals, saddles and slowdown.
 
 **Reproduction.** How well a field reproduces demonstrations: roll it out from each demonstration's first pose and compare.
 
@@ -157,6 +158,79 @@ def audit(field, starts: int = 10000, seconds: float = 20.0, dt: float = 0.01, t
     lat = np.linalg.norm(field.latent(x), axis=-1) if hasattr(field, "latent") else np.zeros(len(x))
     return AuditResult(int(len(x)), int((~ok).sum()), float(pos.max()), float(rot.max()),
                        float(lat.max()), steps * dt, dt=float(dt), max_speed=max_speed, non_finite=int(bad.sum()))
+
+
+@dataclass
+class AvoidanceAudit:
+    """:func:`avoidance_audit`'s counts: every start outside the obstacles, run with and without the obstacles."""
+    starts: int                 # starts run (outside every obstacle's margin)
+    left_out: int               # random starts that already lay within an obstacle's margin (not run)
+    collisions: int             # paths that came within an obstacle's margin (min clearance < 0)
+    reached: int                # came within tol of the target
+    saddles: int                # stopped elsewhere: speed < SADDLE_SPEED where the path ended
+    min_clearance: float        # the least clearance met on any path (m)
+    reached_free: int           # the same starts without the obstacles: reached
+    crossed_free: int           # of the first `sampled` starts, paths of the field alone that enter a margin
+    sampled: int                # (their states every 10 steps: a brief crossing between two may be missed)
+    worst_slowdown: float       # max over the starts that reached both ways of (time with) / (time without)
+    median_slowdown: float
+    seconds_simulated: float
+    dt: float
+    max_step: float             # the longest sub-step (0: plain steps of dt)
+
+    def summary(self) -> str:
+        return (f"{self.reached}/{self.starts} starts outside the obstacles reached the target within "
+                f"{self.seconds_simulated:g} s (without the obstacles: {self.reached_free}; of the first "
+                f"{self.sampled}, {self.crossed_free} of those paths went through an obstacle); {self.collisions} "
+                f"entered an obstacle's margin (least clearance {self.min_clearance:.3g} m); {self.saddles} stopped "
+                f"at a saddle; slowdown against the field alone: median {self.median_slowdown:.3g}x, worst "
+                f"{self.worst_slowdown:.3g}x; {self.left_out} random starts inside the margins left out; dt = "
+                f"{self.dt:g} s" + (f", sub-steps of at most {self.max_step:g}" if self.max_step > 0 else ""))
+
+
+#: An avoidance audit's path that ends slower than this (m/s and rad/s) away from the target met a saddle.
+SADDLE_SPEED = 1e-6
+
+
+def avoidance_audit(modulated, starts: int = 10000, seconds: float = 20.0, dt: float = 0.01, tol: float = 1e-3,
+                    seed: int = 0, x0: Optional[np.ndarray] = None, threads: int = 0,
+                    max_step: Optional[float] = None) -> AvoidanceAudit:
+    """Integrate a ``liesvf.ModulatedField`` from random starts (as :func:`audit` draws them; those within an
+    obstacle's margin are left out and counted) and the same starts along its learned field alone, both in C++
+    (``rollout``, steps of ``dt``, each start stopping where it first comes within ``tol``): collisions (the least
+    clearance on a path < 0), arrivals, saddles (stopped elsewhere) and the slowdown of the arrival times.
+
+    ``max_step`` (default: a quarter of the modulation's influence): a step of ``dt`` is split where the field is
+    fast, so that no sub-step moves farther than that (docs/composition.md: a step shorter than half the influence
+    cannot cross an obstacle's boundary); 0: plain steps of ``dt``."""
+    field = modulated.field
+    target = np.asarray(field.target)
+    x = random_poses(field.group, starts, target, field_bounds(field), seed) if x0 is None else np.array(x0)
+    outside = np.asarray(modulated.clearance(x)) > 0
+    x = x[outside]
+    steps = int(round(seconds / dt))
+    h = modulated.influence / 4 if max_step is None else float(max_step)
+    r = modulated.rollout(x, dt, steps, tol=tol, threads=threads, max_step=h)
+    free = field.rollout(x, dt, steps, tol=tol, threads=threads, max_step=h)
+    reached = np.isfinite(r["arrival_time"])
+    speed = np.linalg.norm(modulated.evaluate(r["final"], threads=threads), axis=-1) if len(x) else np.zeros(0)
+    saddle = ~reached & ~r["non_finite"] & (speed < SADDLE_SPEED)
+    sampled = min(len(x), 2000)
+    crossed = 0
+    if sampled:
+        path = field.rollout(x[:sampled], dt, steps, tol=tol, threads=threads, max_step=h, keep_every=10)["path"]
+        clear = np.asarray(modulated.clearance(path.reshape((-1,) + x.shape[1:]))).reshape(path.shape[:2])
+        crossed = int((clear < 0).any(0).sum())
+    both = reached & np.isfinite(free["arrival_time"]) & (free["arrival_time"] > 0)
+    ratio = r["arrival_time"][both] / free["arrival_time"][both]
+    return AvoidanceAudit(starts=int(len(x)), left_out=int((~outside).sum()),
+                          collisions=int((r["min_clearance"] < 0).sum()), reached=int(reached.sum()),
+                          saddles=int(saddle.sum()), min_clearance=float(r["min_clearance"].min(initial=np.inf)),
+                          reached_free=int(np.isfinite(free["arrival_time"]).sum()), crossed_free=crossed,
+                          sampled=sampled,
+                          worst_slowdown=float(ratio.max(initial=1.0)),
+                          median_slowdown=float(np.median(ratio)) if len(ratio) else 1.0,
+                          seconds_simulated=steps * dt, dt=float(dt), max_step=h)
 
 
 def _numpy_audit(group, velocity, x, target, dt, steps, tol):

@@ -208,8 +208,8 @@ def test_packages_export_what_their_docstrings_name():
     import liesvf.scene
 
     assert liesvf.scene.__all__ == ["Scene"]
-    assert liesvf.field.__all__ == ["VectorField", "TaskSpaceField", "SE3FieldAdapter", "SE2FieldAdapter",
-                                    "make_task_field", "move", "rollout"]
+    assert liesvf.field.__all__ == ["VectorField", "ModulatedField", "TaskSpaceField", "SE3FieldAdapter",
+                                    "SE2FieldAdapter", "make_task_field", "move", "rollout"]
     assert liesvf.control.__all__ == ["simulate"]
     for pkg in (liesvf.scene, liesvf.field, liesvf.control):
         for name in pkg.__all__:

@@ -15,7 +15,9 @@
 #include "chart.hpp"
 #include "field_kernels.hpp"
 #include "liesvf/errors.hpp"
+#include "liesvf/field/modulated_field.hpp"
 #include "liesvf/lie/lie.hpp"
+#include "rollout_batch.hpp"
 
 namespace liesvf {
 
@@ -119,6 +121,7 @@ struct Job {
   const Eigen::MatrixXd& target;
   const RolloutOptions& opt;
   const double* poses;
+  const ModulatedField* modulation;  // null: the field alone
   RolloutResult& res;
 };
 
@@ -135,6 +138,7 @@ void integrate(const Job& job, std::size_t begin, std::size_t end) {
   for (std::size_t s = begin; s < end; ++s) {
     load(m, job.poses + s * per, x);
     double speed = 0, arrival = std::numeric_limits<double>::infinity();
+    double clearance = std::numeric_limits<double>::infinity();
     bool bad = false, done = false;
     if (o.tolerance > 0 && arrived(m, job.target, x, o.tolerance)) {
       arrival = 0;
@@ -151,13 +155,16 @@ void integrate(const Job& job, std::size_t begin, std::size_t end) {
           break;
         }
         FieldKernels::velocity(m, ws, x, job.frame, v);
+        // Sub-steps follow the field's own speed: a modulation slows the tool near an obstacle, and a step sized by
+        // that slower speed would be longer, as long as the one that could cross the boundary.
+        const double pace = v.norm();
+        if (job.modulation) clearance = std::min(clearance, job.modulation->modulate(x, v));
         if (!v.allFinite()) {
           bad = true;
           break;
         }
-        const double n = v.norm();
-        speed = std::max(speed, n);
-        const double h = o.max_step > 0 ? std::min(remaining, o.max_step / std::max(n, 1e-300)) : remaining;
+        speed = std::max(speed, v.norm());
+        const double h = o.max_step > 0 ? std::min(remaining, o.max_step / std::max(pace, 1e-300)) : remaining;
         move(m, v, h, x);
         remaining -= h;
       }
@@ -174,12 +181,17 @@ void integrate(const Job& job, std::size_t begin, std::size_t end) {
     r.arrival_time[s] = arrival;
     r.max_speed[s] = speed;
     r.non_finite[s] = bad ? 1 : 0;
+    if (job.modulation) r.min_clearance[s] = std::min(clearance, job.modulation->unchecked_clearance(x));
   }
 }
 
-RolloutResult rollout_impl(const VectorField& field, const FieldModel& m, const Frame& frame,
-                           const Eigen::MatrixXd& target, const double* poses, std::size_t batch,
-                           const RolloutOptions& opt) {
+}  // namespace
+
+namespace detail {
+
+RolloutResult rollout_batch(const VectorField& field, const FieldModel& m, const Frame& frame,
+                            const Eigen::MatrixXd& target, const double* poses, std::size_t batch,
+                            const RolloutOptions& opt, const ModulatedField* modulation) {
   check_options(opt);
   if (batch > 0 && !poses) throw ShapeError("rollout: null buffer");
   const std::size_t per = static_cast<std::size_t>(m.rows) * m.cols;
@@ -195,6 +207,7 @@ RolloutResult rollout_impl(const VectorField& field, const FieldModel& m, const 
   res.max_speed.resize(batch);
   res.non_finite.resize(batch);
   res.steps_taken.resize(batch);
+  if (modulation) res.min_clearance.resize(batch);
   if (opt.keep_every > 0) {
     res.kept = 1 + static_cast<std::size_t>(opt.steps / opt.keep_every);
     res.path.resize(res.kept * batch * per);
@@ -203,7 +216,7 @@ RolloutResult rollout_impl(const VectorField& field, const FieldModel& m, const 
 
   std::size_t n = opt.threads > 0 ? static_cast<std::size_t>(opt.threads) : std::max(1u, std::thread::hardware_concurrency());
   n = std::min(n, batch);
-  const Job job{field, m, frame, target, opt, poses, res};
+  const Job job{field, m, frame, target, opt, poses, modulation, res};
   std::vector<std::exception_ptr> errors(n);
   auto work = [&](std::size_t t) {
     try {
@@ -226,17 +239,17 @@ RolloutResult rollout_impl(const VectorField& field, const FieldModel& m, const 
   return res;
 }
 
-}  // namespace
+}  // namespace detail
 
 RolloutResult VectorField::rollout(const double* poses, std::size_t batch, const RolloutOptions& opt) const {
-  return rollout_impl(*this, *m_, m_->frame, m_->target, poses, batch, opt);
+  return detail::rollout_batch(*this, *m_, m_->frame, m_->target, poses, batch, opt, nullptr);
 }
 
 RolloutResult VectorField::rollout(const double* poses, std::size_t batch, const RolloutOptions& opt,
                                    const PoseRef& target) const {
   const Frame frame = detail::checked_frame(*m_, target);
   const Eigen::MatrixXd t = target;
-  return rollout_impl(*this, *m_, frame, t, poses, batch, opt);
+  return detail::rollout_batch(*this, *m_, frame, t, poses, batch, opt, nullptr);
 }
 
 }  // namespace liesvf

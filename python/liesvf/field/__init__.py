@@ -1,6 +1,7 @@
 """The field layer: stable vector fields on the groups of liesvf.lie (as cpp/include/liesvf/field in C++).
 
 - :mod:`~liesvf.field.evaluator`: ``VectorField``, an exported field evaluated in C++;
+- :mod:`~liesvf.field.modulated`: ``ModulatedField``, a ``VectorField`` composed with a scene's obstacle avoidance;
 - :mod:`~liesvf.field.task_space`: ``TaskSpaceField``, the adapters ``SE3FieldAdapter`` and ``SE2FieldAdapter``,
   ``make_task_field``, ``LogLinearField``;
 - :mod:`~liesvf.field.motion`: ``move`` and ``rollout`` (numpy);
@@ -10,7 +11,9 @@
   :mod:`~liesvf.field.file_format`.
 """
 from .evaluator import VectorField
+from .modulated import ModulatedField
 from .motion import move, rollout
 from .task_space import SE2FieldAdapter, SE3FieldAdapter, TaskSpaceField, make_task_field
 
-__all__ = ["VectorField", "TaskSpaceField", "SE3FieldAdapter", "SE2FieldAdapter", "make_task_field", "move", "rollout"]
+__all__ = ["VectorField", "ModulatedField", "TaskSpaceField", "SE3FieldAdapter", "SE2FieldAdapter", "make_task_field",
+           "move", "rollout"]

@@ -18,8 +18,8 @@ struct RolloutOptions {
   double tolerance = 0.0;
   bool stop_on_arrival = true;  ///< a start that arrives is not integrated further (it stays where it arrived)
   /// > 0: each step of dt is split into sub-steps of at most max_step (|v| h <= max_step, |v| the Euclidean norm
-  /// of the public velocity), at most max_substeps of them (what is left of dt after that is skipped). 0: one
-  /// step of dt.
+  /// of the public velocity; for ModulatedField::rollout, of the field's before the modulation slows it), at most
+  /// max_substeps of them (what is left of dt after that is skipped). 0: one step of dt.
   double max_step = 0.0;
   int max_substeps = 1000;
   long keep_every = 0;  ///< > 0: keep the start and every keep_every-th state (a stopped start repeats its last)
@@ -33,6 +33,8 @@ struct RolloutResult {
   std::vector<double> max_speed;          ///< the largest |v| met on each start's path
   std::vector<std::uint8_t> non_finite;   ///< 1: the velocity became non-finite; the start is frozen there
   std::vector<long> steps_taken;          ///< steps of dt integrated (less than steps when it stopped)
+  /// ModulatedField::rollout: the least clearance met on each start's path, the start included (empty otherwise)
+  std::vector<double> min_clearance;
   std::size_t kept = 0;                   ///< states kept per start (0 without keep_every)
   std::vector<double> path;               ///< kept x batch x rows x cols
 };

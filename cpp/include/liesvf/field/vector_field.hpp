@@ -215,6 +215,7 @@ class VectorField {
   bool try_velocity(Workspace& ws, const PoseRef& pose, const PoseRef& target, Vector& out) const noexcept;
 
  private:
+  friend class ModulatedField;  // its rollout runs the same integrator on the field's model
   explicit VectorField(std::shared_ptr<const detail::FieldModel> model);
   void check_workspace(const Workspace& ws) const;
   std::shared_ptr<const detail::FieldModel> m_;
