@@ -171,8 +171,11 @@ if(LIESVF_FUZZ)
   if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
     message(FATAL_ERROR "LIESVF_FUZZ needs clang: configure with -DCMAKE_CXX_COMPILER=clang++-14")
   endif()
-  # The whole field layer (the loader and everything it calls); it needs neither KDL nor urdfdom.
+  # The whole field layer (the loader and everything it calls) and the scene's geometry that ModulatedField uses
+  # (not its YAML / URDF loaders): it needs neither KDL, urdfdom nor yaml-cpp.
   file(GLOB_RECURSE LIESVF_FIELD_SOURCES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/cpp/src/field/*.cpp)
+  list(APPEND LIESVF_FIELD_SOURCES ${PROJECT_SOURCE_DIR}/cpp/src/scene/scene.cpp
+       ${PROJECT_SOURCE_DIR}/cpp/src/scene/distance.cpp ${PROJECT_SOURCE_DIR}/cpp/src/scene/checks.cpp)
   # weight_file.cpp (Eigen's eigensolver) compiles longest: listed first so that it does not compile alone at the end.
   list(REMOVE_ITEM LIESVF_FIELD_SOURCES ${PROJECT_SOURCE_DIR}/cpp/src/field/weight_file.cpp)
   list(PREPEND LIESVF_FIELD_SOURCES ${PROJECT_SOURCE_DIR}/cpp/src/field/weight_file.cpp)
