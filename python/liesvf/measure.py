@@ -211,22 +211,26 @@ def avoidance_audit(modulated, starts: int = 10000, seconds: float = 20.0, dt: f
     steps = int(round(seconds / dt))
     h = modulated.influence / 4 if max_step is None else float(max_step)
     r = modulated.rollout(x, dt, steps, tol=tol, threads=threads, max_step=h)
-    free = field.rollout(x, dt, steps, tol=tol, threads=threads, max_step=h)
+    # the field alone: the first `sampled` starts keep their states every 10 steps (the crossings), the rest not;
+    # each start is integrated on its own, so splitting the batch changes no number
+    sampled = min(len(x), 2000)
+    first = field.rollout(x[:sampled], dt, steps, tol=tol, threads=threads, max_step=h, keep_every=10)
+    rest = field.rollout(x[sampled:], dt, steps, tol=tol, threads=threads, max_step=h)
+    free_arrival = np.concatenate([first["arrival_time"], rest["arrival_time"]])
     reached = np.isfinite(r["arrival_time"])
     speed = np.linalg.norm(modulated.evaluate(r["final"], threads=threads), axis=-1) if len(x) else np.zeros(0)
     saddle = ~reached & ~r["non_finite"] & (speed < SADDLE_SPEED)
-    sampled = min(len(x), 2000)
     crossed = 0
     if sampled:
-        path = field.rollout(x[:sampled], dt, steps, tol=tol, threads=threads, max_step=h, keep_every=10)["path"]
+        path = first["path"]
         clear = np.asarray(modulated.clearance(path.reshape((-1,) + x.shape[1:]))).reshape(path.shape[:2])
         crossed = int((clear < 0).any(0).sum())
-    both = reached & np.isfinite(free["arrival_time"]) & (free["arrival_time"] > 0)
-    ratio = r["arrival_time"][both] / free["arrival_time"][both]
+    both = reached & np.isfinite(free_arrival) & (free_arrival > 0)
+    ratio = r["arrival_time"][both] / free_arrival[both]
     return AvoidanceAudit(starts=int(len(x)), left_out=int((~outside).sum()),
                           collisions=int((r["min_clearance"] < 0).sum()), reached=int(reached.sum()),
                           saddles=int(saddle.sum()), min_clearance=float(r["min_clearance"].min(initial=np.inf)),
-                          reached_free=int(np.isfinite(free["arrival_time"]).sum()), crossed_free=crossed,
+                          reached_free=int(np.isfinite(free_arrival).sum()), crossed_free=crossed,
                           sampled=sampled,
                           worst_slowdown=float(ratio.max(initial=1.0)),
                           median_slowdown=float(np.median(ratio)) if len(ratio) else 1.0,
